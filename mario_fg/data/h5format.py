@@ -1,0 +1,244 @@
+"""The mario-fg recording file: HDF5, format version 1 (documented in ``docs/recording_format.md``).
+
+Layout::
+
+    /                attrs: format="mario-fg-recording", version=1, start_ns (int64),
+                            metadata (JSON string)
+    /imu, /imu2      attrs: name; datasets: t_ns (int64), gyro (N,3) rad/s,
+                            accel (N,3) m/s^2, T_B_S (4,4), [temperature (N,) degC];
+                            attrs gyro_noise_density, accel_noise_density,
+                            gyro_bias_random_walk, accel_bias_random_walk (when known)
+    /mag             attrs: name, [noise_std uT]; datasets: t_ns, field (N,3) uT, T_B_S
+    /baro            attrs: name, [noise_std Pa]; datasets: t_ns, pressure (N,) Pa,
+                            [temperature (N,) degC], T_B_S
+    /ground_truth    datasets: t_ns, p (N,3) m, q (N,4) wxyz q_W_B, [v (N,3) m/s],
+                            [activity (N,) int16]; attr activity_names (JSON list)
+    /ground_truth/lower_body   datasets: t_ns, joint_pos (M,9,3) m, joint_rot (M,9,4) wxyz
+
+Times on disk are int64 nanoseconds on the device clock; in memory they are float64
+seconds from ``start_ns``. Values are stored as float64, so save -> load is exact for
+values and exact to the nanosecond for times.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from mario_fg.atomic import atomic_path
+from mario_fg.data.recording import (
+    BaroStream,
+    GroundTruth,
+    ImuNoise,
+    ImuStream,
+    LowerBodyPose,
+    MagStream,
+    Recording,
+)
+from mario_fg.errors import InputError
+
+FORMAT_NAME = "mario-fg-recording"
+FORMAT_VERSION = 1
+_NOISE_KEYS = ("gyro_noise_density", "accel_noise_density", "gyro_bias_random_walk", "accel_bias_random_walk")
+
+
+def _to_ns(t: np.ndarray, start_ns: int) -> np.ndarray:
+    return start_ns + np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
+
+
+def _from_ns(t_ns: np.ndarray, start_ns: int) -> np.ndarray:
+    return (np.asarray(t_ns, dtype=np.int64) - start_ns).astype(np.float64) * 1e-9
+
+
+def _write_times_and_arrays(g: h5py.Group, t: np.ndarray, start_ns: int, arrays: dict) -> None:
+    g.create_dataset("t_ns", data=_to_ns(t, start_ns))
+    for key, value in arrays.items():
+        if value is not None:
+            g.create_dataset(key, data=np.asarray(value, dtype=np.float64))
+
+
+def save_recording(rec: Recording, path: str | os.PathLike) -> None:
+    """Write ``rec`` to ``path`` atomically (temporary file, then rename)."""
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT_NAME
+        f.attrs["version"] = FORMAT_VERSION
+        f.attrs["start_ns"] = np.int64(rec.start_ns)
+        f.attrs["metadata"] = json.dumps(rec.metadata, sort_keys=True)
+        for role in ("imu", "imu2"):
+            s: ImuStream | None = getattr(rec, role)
+            if s is None:
+                continue
+            g = f.create_group(role)
+            g.attrs["name"] = s.name
+            _write_times_and_arrays(
+                g, s.t, rec.start_ns, {"gyro": s.gyro, "accel": s.accel, "T_B_S": s.T_B_S, "temperature": s.temperature}
+            )
+            if s.noise is not None:
+                for key in _NOISE_KEYS:
+                    g.attrs[key] = float(getattr(s.noise, key))
+        if rec.mag is not None:
+            g = f.create_group("mag")
+            g.attrs["name"] = rec.mag.name
+            if rec.mag.noise_std is not None:
+                g.attrs["noise_std"] = float(rec.mag.noise_std)
+            _write_times_and_arrays(g, rec.mag.t, rec.start_ns, {"field": rec.mag.field, "T_B_S": rec.mag.T_B_S})
+        if rec.baro is not None:
+            b = rec.baro
+            g = f.create_group("baro")
+            g.attrs["name"] = b.name
+            if b.noise_std is not None:
+                g.attrs["noise_std"] = float(b.noise_std)
+            _write_times_and_arrays(
+                g, b.t, rec.start_ns, {"pressure": b.pressure, "temperature": b.temperature, "T_B_S": b.T_B_S}
+            )
+        gt = rec.ground_truth
+        if gt is not None:
+            g = f.create_group("ground_truth")
+            _write_times_and_arrays(g, gt.t, rec.start_ns, {"p": gt.p, "q": gt.q, "v": gt.v})
+            if gt.activity is not None:
+                g.create_dataset("activity", data=np.asarray(gt.activity, dtype=np.int16))
+            g.attrs["activity_names"] = json.dumps(list(gt.activity_names))
+            if gt.lower_body is not None:
+                lb = g.create_group("lower_body")
+                _write_times_and_arrays(
+                    lb, gt.lower_body.t, rec.start_ns, {"joint_pos": gt.lower_body.joint_pos, "joint_rot": gt.lower_body.joint_rot}
+                )
+
+
+class _Reader:
+    """Reads datasets from an open file, turning every missing or malformed field into one line."""
+
+    def __init__(self, f: h5py.File, source: str):
+        self.f = f
+        self.source = source
+
+    def fail(self, where: str, problem: str) -> InputError:
+        return InputError(f"{self.source}: stream '{where}': {problem}")
+
+    def array(self, group: str, key: str, required: bool = True) -> np.ndarray | None:
+        g = self.f.get(group)
+        if g is None or key not in g:
+            if required:
+                raise self.fail(group, f"missing required dataset '{key}'")
+            return None
+        obj = g[key]
+        if not isinstance(obj, h5py.Dataset):
+            raise self.fail(group, f"'{key}' is not a dataset")
+        try:
+            return obj[()]
+        except (OSError, ValueError) as exc:
+            raise self.fail(group, f"dataset '{key}' is unreadable ({exc})") from exc
+
+    def times(self, group: str, start_ns: int) -> np.ndarray:
+        t_ns = self.array(group, "t_ns")
+        if not np.issubdtype(t_ns.dtype, np.integer):
+            raise self.fail(group, f"'t_ns' must be integer nanoseconds, got {t_ns.dtype}")
+        return _from_ns(t_ns, start_ns)
+
+    def extrinsic(self, group: str) -> np.ndarray:
+        T = self.array(group, "T_B_S", required=False)
+        return np.eye(4) if T is None else T
+
+    def attr(self, group: str, key: str, default=None):
+        g = self.f[group]
+        return g.attrs[key] if key in g.attrs else default
+
+    def name(self, group: str) -> str:
+        value = self.attr(group, "name", group)
+        return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def _read_imu(r: _Reader, role: str, start_ns: int) -> ImuStream:
+    noise = None
+    attrs = r.f[role].attrs
+    if all(k in attrs for k in _NOISE_KEYS):
+        noise = ImuNoise(**{k: float(attrs[k]) for k in _NOISE_KEYS})
+    return ImuStream(
+        name=r.name(role),
+        t=r.times(role, start_ns),
+        gyro=r.array(role, "gyro"),
+        accel=r.array(role, "accel"),
+        T_B_S=r.extrinsic(role),
+        noise=noise,
+        temperature=r.array(role, "temperature", required=False),
+    )
+
+
+def _optional_float(value) -> float | None:
+    return None if value is None else float(value)
+
+
+def load_recording(path: str | os.PathLike, validate: bool = True) -> Recording:
+    """Read a recording file; raise :class:`InputError` (one line) on any problem."""
+    source = str(path)
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{source}: file not found")
+    if not p.is_file():
+        raise InputError(f"{source}: not a regular file")
+    try:
+        f = h5py.File(p, "r")
+    except OSError as exc:
+        raise InputError(f"{source}: not a readable HDF5 file (truncated or corrupt?): {exc}") from exc
+    with f:
+        fmt = f.attrs.get("format")
+        fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
+        if fmt != FORMAT_NAME:
+            raise InputError(f"{source}: not a mario-fg recording (format attribute {fmt!r})")
+        version = int(f.attrs.get("version", -1))
+        if version != FORMAT_VERSION:
+            raise InputError(f"{source}: unsupported recording format version {version} (this reader: {FORMAT_VERSION})")
+        start_ns = int(f.attrs.get("start_ns", 0))
+        try:
+            metadata = json.loads(f.attrs.get("metadata", "{}"))
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{source}: metadata attribute is not valid JSON ({exc.msg})") from exc
+        r = _Reader(f, source)
+        if "imu" not in f:
+            raise InputError(f"{source}: stream 'imu': missing (the primary IMU is required)")
+        rec = Recording(imu=_read_imu(r, "imu", start_ns), start_ns=start_ns, metadata=metadata)
+        if "imu2" in f:
+            rec.imu2 = _read_imu(r, "imu2", start_ns)
+        if "mag" in f:
+            rec.mag = MagStream(
+                name=r.name("mag"),
+                t=r.times("mag", start_ns),
+                field=r.array("mag", "field"),
+                T_B_S=r.extrinsic("mag"),
+                noise_std=_optional_float(r.attr("mag", "noise_std")),
+            )
+        if "baro" in f:
+            rec.baro = BaroStream(
+                name=r.name("baro"),
+                t=r.times("baro", start_ns),
+                pressure=r.array("baro", "pressure"),
+                temperature=r.array("baro", "temperature", required=False),
+                T_B_S=r.extrinsic("baro"),
+                noise_std=_optional_float(r.attr("baro", "noise_std")),
+            )
+        if "ground_truth" in f:
+            g = "ground_truth"
+            names = json.loads(r.attr(g, "activity_names", "[]"))
+            lower_body = None
+            if "lower_body" in f[g]:
+                lbg = "ground_truth/lower_body"
+                lower_body = LowerBodyPose(
+                    t=r.times(lbg, start_ns), joint_pos=r.array(lbg, "joint_pos"), joint_rot=r.array(lbg, "joint_rot")
+                )
+            activity = r.array(g, "activity", required=False)
+            rec.ground_truth = GroundTruth(
+                t=r.times(g, start_ns),
+                p=r.array(g, "p"),
+                q=r.array(g, "q"),
+                v=r.array(g, "v", required=False),
+                lower_body=lower_body,
+                activity=None if activity is None else activity.astype(np.int64),
+                activity_names=tuple(names),
+            )
+    if validate:
+        rec.validate(source)
+    return rec

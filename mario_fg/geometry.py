@@ -1,0 +1,61 @@
+"""Rotation helpers shared across the package (numpy + scipy only).
+
+Quaternions are (w, x, y, z) Hamilton; scipy's ``Rotation`` uses (x, y, z, w), so every
+conversion goes through this module. ``R_W_B`` maps body vectors into the world.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+GRAVITY_W = np.array([0.0, 0.0, -9.81])
+"""Gravity in the world frame W (Z up), m/s^2."""
+
+FORWARD_B = np.array([0.0, 0.0, 1.0])
+"""The CPF forward axis (+Z) in the body frame."""
+
+
+def rotation_from_wxyz(q: np.ndarray) -> Rotation:
+    """scipy Rotation from (..., 4) quaternions in (w, x, y, z) order."""
+    q = np.asarray(q, dtype=np.float64)
+    return Rotation.from_quat(q[..., [1, 2, 3, 0]])
+
+
+def wxyz_from_rotation(r: Rotation) -> np.ndarray:
+    """(..., 4) quaternions in (w, x, y, z) order with w >= 0."""
+    q = r.as_quat()[..., [3, 0, 1, 2]]
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """3x3 cross-product matrix [v]x."""
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def rot_z(yaw: np.ndarray | float) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about world +Z by ``yaw`` rad."""
+    yaw = np.asarray(yaw, dtype=np.float64)
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.zeros(yaw.shape + (3, 3))
+    R[..., 0, 0] = c
+    R[..., 0, 1] = -s
+    R[..., 1, 0] = s
+    R[..., 1, 1] = c
+    R[..., 2, 2] = 1.0
+    return R
+
+
+def heading(R_W_B: np.ndarray) -> np.ndarray:
+    """Heading (rad) of the body forward axis: azimuth of R_W_B @ +Z_B, CCW from world +X.
+
+    Well defined unless the forward axis is vertical. Works on (..., 3, 3).
+    """
+    f = np.asarray(R_W_B)[..., :, 2]
+    return np.arctan2(f[..., 1], f[..., 0])
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray:
+    """Wrap angles to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
