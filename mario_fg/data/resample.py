@@ -2,7 +2,8 @@
 
 The grid spans the interval every present stream covers, t_k = t_start + k / rate.
 IMU angular rate and specific force are interpolated linearly; when the IMU is faster
-than the grid, a centred box filter as wide as one grid step is applied first
+than the grid, a centred box filter about one grid step wide (odd, so it adds no delay)
+is applied first
 (anti-aliasing: without it, 1 kHz white noise folds into the 200 Hz band unaveraged).
 Magnetometer field and pressure are interpolated linearly. Ground truth is sampled on
 the same grid (positions/velocities linearly, orientations by slerp, joints per joint,
@@ -66,7 +67,7 @@ def slerp(t_new: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def _imu_on_grid(s: ImuStream, grid: np.ndarray, rate_hz: float, frame: str) -> ResampledImu:
-    width = int(round(s.rate_hz / rate_hz))
+    width = 2 * int(round(s.rate_hz / rate_hz) // 2) + 1
     gyro, accel = s.gyro, s.accel
     if width > 1:
         gyro = uniform_filter1d(gyro, size=width, axis=0, mode="nearest")

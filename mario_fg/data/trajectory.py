@@ -70,7 +70,9 @@ def _parse_rows(path: Path, text: str, delimiter: str | None) -> np.ndarray:
             raise InputError(f"{path}: line {lineno}: not a number in {s[:60]!r}") from None
         if len(rows[-1]) != len(rows[0]):
             raise InputError(f"{path}: line {lineno}: {len(rows[-1])} columns, expected {len(rows[0])}")
-    return np.array(rows, dtype=np.float64).reshape(len(rows), -1)
+    if not rows:
+        return np.empty((0, 0))
+    return np.array(rows, dtype=np.float64)
 
 
 def _read_text(path: str | os.PathLike) -> tuple[Path, str]:
@@ -98,6 +100,7 @@ def read_tum(path: str | os.PathLike) -> Trajectory:
 
 def write_tum(path: str | os.PathLike, traj: Trajectory) -> None:
     """Write ``traj`` as TUM (atomically)."""
+    traj.check(str(path))
     a = np.column_stack([traj.t, traj.p, traj.q[:, [1, 2, 3, 0]]])
     buf = io.StringIO()
     buf.write("# timestamp tx ty tz qx qy qz qw\n")
@@ -137,6 +140,7 @@ def read_csv(path: str | os.PathLike) -> Trajectory:
 
 def write_csv(path: str | os.PathLike, traj: Trajectory) -> None:
     """Write ``traj`` as CSV with a header (atomically); velocity columns when present."""
+    traj.check(str(path))
     cols = list(CSV_POSE_COLUMNS)
     parts = [traj.t[:, None], traj.p, traj.q]
     if traj.v is not None:

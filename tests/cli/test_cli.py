@@ -1,0 +1,76 @@
+"""The mario-fg command line: info and evaluate, exit codes and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mario_fg.cli import main
+from mario_fg.data import save_recording
+from mario_fg.data.trajectory import Trajectory, write_tum
+
+
+def test_info_prints_streams_and_json(tmp_path, recording, capsys):
+    path = tmp_path / "rec.h5"
+    save_recording(recording, path)
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "imu-right" in out and "imu-left" in out and "ground truth: 4000 poses" in out
+    assert main(["info", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["streams"]["imu"]["rate_hz"] == pytest.approx(1000.0)
+    assert info["streams"]["imu2"]["T_B_S_translation_m"] == [0.07, 0.0, 0.0]
+    assert info["streams"]["baro"]["rate_hz"] == pytest.approx(50.0)
+
+
+def test_evaluate_tum_against_recording(tmp_path, recording, capsys):
+    rec_path = tmp_path / "rec.h5"
+    save_recording(recording, rec_path)
+    gt = recording.ground_truth
+    est = Trajectory(t=gt.t[::5], p=gt.p[::5] + [0.0, 0.3, 0.4], q=gt.q[::5])
+    write_tum(tmp_path / "est.tum", est)
+    out_json = tmp_path / "m" / "metrics.json"
+    code = main(["evaluate", "--est", str(tmp_path / "est.tum"), "--gt", str(rec_path), "--json", str(out_json)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "ATE" in text and "0.5000 m" in text
+    m = json.loads(out_json.read_text())
+    for key in ("ate", "ate_h", "ate_v", "rte_1s", "rte_5s", "drift_pct", "rte_1s_rmse", "rte_5s_rmse"):
+        assert key in m
+    assert m["ate"] == pytest.approx(0.5) and m["ate_h"] == pytest.approx(0.3) and m["ate_v"] == pytest.approx(0.4)
+    assert m["rte_5s"] is None  # a 4 s recording has no 5 s window
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["info", "{d}/missing.h5"], "missing.h5: file not found"),
+        (["evaluate", "--est", "{d}/missing.tum", "--gt", "{d}/missing.tum"], "file not found"),
+        (["evaluate", "--est", "{d}/bad.tum", "--gt", "{d}/bad.tum"], "not a number"),
+        (["evaluate", "--est", "{d}/a.tum", "--gt", "{d}/far.tum"], "do not overlap in time"),
+        (["evaluate", "--est", "{d}/a.tum", "--gt", "{d}/nogt.h5"], "recording has no ground truth"),
+    ],
+)
+def test_bad_input_one_line_error_and_exit_2(tmp_path, recording, capsys, args, message):
+    (tmp_path / "bad.tum").write_text("0 1 2 3 0 0 0 1\nbad line here x x x x\n")
+    t = np.arange(0, 5, 0.1)
+    p = np.zeros((len(t), 3))
+    q = np.tile([1.0, 0, 0, 0], (len(t), 1))
+    write_tum(tmp_path / "a.tum", Trajectory(t, p, q))
+    write_tum(tmp_path / "far.tum", Trajectory(t + 50, p, q))
+    recording.ground_truth = None
+    save_recording(recording, tmp_path / "nogt.h5")
+    code = main([a.format(d=tmp_path) for a in args])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "out.json").exists()
+
+
+def test_console_script_runs_as_a_module():
+    proc = subprocess.run([sys.executable, "-m", "mario_fg.cli", "--help"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "evaluate" in proc.stdout and "info" in proc.stdout
