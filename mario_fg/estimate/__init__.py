@@ -1,0 +1,1 @@
+"""Trajectory estimators: strapdown integration and the factor-graph estimators."""
