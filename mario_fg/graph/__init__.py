@@ -1,0 +1,1 @@
+"""The classical factor graph: builder, configuration and smoothers."""

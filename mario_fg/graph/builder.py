@@ -1,0 +1,212 @@
+"""The classical factor graph of a recording: IMU preintegration plus analytic aux factors.
+
+States at keyframes k (``keyframe_hz``, placed on primary-IMU samples): X_k (Pose3 of B in
+W), V_k (velocity in W), B_k (bias of IMU 1), and with the secondary IMU B2_k; with the
+barometer a random-walk altitude bias b_k; with the magnetometer one azimuth of magnetic
+north psi0 (the world's yaw is fixed by the prior on X_0).
+
+Factors: ``CombinedImuFactor`` per IMU between keyframes, each with ``body_P_sensor`` =
+T_B_S (GTSAM corrects rotation and the centripetal lever-arm term, not alpha x r);
+barometric altitude (``factors.baro_pressure_factor``, mean pressure over the keyframe
+interval); magnetometer field heading (``factors.mag_field_heading_factor``, Cauchy
+kernel, gated on field norm and dip against the recording's median); zero velocity where
+a classical stillness detector fires (gyro norm and specific-force spread over the
+interval below thresholds); priors on the first state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import B, C, V, X
+
+import factors
+from factors.mag_field import mag_field_heading_factor
+from mario_fg.data.recording import ImuStream, Recording
+from mario_fg.estimate.strapdown import NavState
+from mario_fg.geometry import rotation_from_wxyz
+from mario_fg.graph.config import DEFAULT_IMU_NOISE, GraphConfig
+from mario_fg.preprocess.mag import dip_angle
+
+PSI0_KEY = gtsam.symbol("m", 0)
+GRAVITY = 9.81
+
+
+def baro_bias_key(k: int) -> int:
+    """Key of the barometric altitude bias at keyframe k (letter 'h'; 'b'/'c' are IMU biases)."""
+    return gtsam.symbol("h", k)
+
+
+def imu_params(imu: ImuStream, config: GraphConfig) -> gtsam.PreintegrationCombinedParams:
+    """Preintegration parameters from the stream's noise spec (or defaults), scaled by ``imu_noise_scale``."""
+    noise = imu.noise or DEFAULT_IMU_NOISE
+    s = config.imu_noise_scale
+    p = gtsam.PreintegrationCombinedParams.MakeSharedU(GRAVITY)
+    p.setGyroscopeCovariance((s * noise.gyro_noise_density) ** 2 * np.eye(3))
+    p.setAccelerometerCovariance((s * noise.accel_noise_density) ** 2 * np.eye(3))
+    p.setBiasOmegaCovariance((s * noise.gyro_bias_random_walk) ** 2 * np.eye(3))
+    p.setBiasAccCovariance((s * noise.accel_bias_random_walk) ** 2 * np.eye(3))
+    p.setIntegrationCovariance(config.integration_sigma**2 * np.eye(3))
+    p.setBodyPSensor(gtsam.Pose3(imu.T_B_S))
+    return p
+
+
+def interval_samples(t: np.ndarray, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices and durations of the samples (held constant) that cover [t_a, t_b)."""
+    first = max(int(np.searchsorted(t, t_a, side="right")) - 1, 0)
+    last = int(np.searchsorted(t, t_b, side="left"))
+    idx = np.arange(first, max(last, first + 1))
+    starts = np.maximum(t[idx], t_a)
+    ends = np.minimum(np.append(t[idx[1:]], t_b), t_b)
+    keep = ends > starts
+    return idx[keep], (ends - starts)[keep]
+
+
+@dataclass
+class Preintegrated:
+    """Preintegrated measurements of one IMU for every keyframe interval."""
+
+    pims: list[gtsam.PreintegratedCombinedMeasurements]
+    params: gtsam.PreintegrationCombinedParams
+
+
+def preintegrate(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> Preintegrated:
+    """Preintegrate ``imu`` over each [kf_t[k], kf_t[k+1]) with zero bias linearisation point."""
+    params = imu_params(imu, config)
+    pims = []
+    zero = gtsam.imuBias.ConstantBias()
+    for k in range(len(kf_t) - 1):
+        pim = gtsam.PreintegratedCombinedMeasurements(params, zero)
+        idx, dt = interval_samples(imu.t, kf_t[k], kf_t[k + 1])
+        for i, d in zip(idx, dt):
+            pim.integrateMeasurement(imu.accel[i], imu.gyro[i], float(d))
+        pims.append(pim)
+    return Preintegrated(pims=pims, params=params)
+
+
+def detect_stillness(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> np.ndarray:
+    """Boolean per keyframe interval: |gyro| and spread of |specific force| below thresholds."""
+    still = np.zeros(len(kf_t) - 1, dtype=bool)
+    norm_f = np.linalg.norm(imu.accel, axis=1)
+    norm_w = np.linalg.norm(imu.gyro, axis=1)
+    bounds = np.searchsorted(imu.t, kf_t)
+    for k in range(len(kf_t) - 1):
+        a, b = bounds[k], max(bounds[k + 1], bounds[k] + 1)
+        still[k] = norm_w[a:b].max() < config.zupt_gyro_max and norm_f[a:b].std() < config.zupt_accel_std_max
+    return still
+
+
+@dataclass
+class ClassicalGraph:
+    """The assembled problem: factors, keyframe times, and which optional states exist."""
+
+    graph: gtsam.NonlinearFactorGraph
+    kf_t: np.ndarray
+    imu1: Preintegrated
+    imu2: Preintegrated | None
+    has_baro: bool
+    has_mag: bool
+    interval_factors: list[list[int]] = field(default_factory=list)
+    keyframe_factors: list[list[int]] = field(default_factory=list)
+    stillness: np.ndarray | None = None
+    baro_altitude: np.ndarray | None = None
+
+
+def keyframe_times(rec: Recording, hz: float) -> np.ndarray:
+    """Keyframe times (s) on primary-IMU samples, every ~1/hz s, covering the recording."""
+    t = rec.imu.t
+    step = max(int(round(rec.imu.rate_hz / hz)), 1)
+    idx = np.arange(0, len(t), step)
+    return t[idx]
+
+
+def _mag_reference(rec: Recording) -> tuple[float, float]:
+    """Median field norm (uT) and dip (rad, with the accelerometer as 'up') of the recording."""
+    field_B = rec.mag.field @ rec.mag.T_B_S[:3, :3].T
+    acc_B = rec.imu.accel @ rec.imu.T_B_S[:3, :3].T
+    up = np.column_stack([np.interp(rec.mag.t, rec.imu.t, acc_B[:, k]) for k in range(3)])
+    return float(np.median(np.linalg.norm(field_B, axis=1))), float(np.median(dip_angle(field_B, up)))
+
+
+def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> ClassicalGraph:
+    """Assemble the classical graph of ``rec`` starting from ``start`` (the first keyframe's state)."""
+    kf_t = keyframe_times(rec, config.keyframe_hz)
+    n = len(kf_t)
+    use_imu2 = "imu2" in config.sensors and rec.imu2 is not None
+    use_baro = "baro" in config.sensors and rec.baro is not None
+    use_mag = "mag" in config.sensors and rec.mag is not None
+    g = gtsam.NonlinearFactorGraph()
+    cg = ClassicalGraph(
+        graph=g,
+        kf_t=kf_t,
+        imu1=preintegrate(rec.imu, kf_t, config),
+        imu2=preintegrate(rec.imu2, kf_t, config) if use_imu2 else None,
+        has_baro=use_baro,
+        has_mag=use_mag,
+    )
+    cg.interval_factors = [[] for _ in range(n - 1)]
+    cg.keyframe_factors = [[] for _ in range(n)]
+
+    def add(factor, bucket: list[int]) -> None:
+        bucket.append(g.size())
+        g.add(factor)
+
+    pose0 = gtsam.Pose3(gtsam.Rot3(rotation_from_wxyz(start.q).as_matrix()), start.p)
+    rs, ps = config.initial_pose_sigma
+    add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Diagonal.Sigmas(np.r_[[rs] * 3, [ps] * 3])), cg.keyframe_factors[0])
+    add(gtsam.PriorFactorVector(V(0), start.v, gtsam.noiseModel.Isotropic.Sigma(3, config.initial_velocity_sigma)), cg.keyframe_factors[0])
+    bias_sigmas = np.r_[[config.initial_accel_bias_sigma] * 3, [config.initial_gyro_bias_sigma] * 3]
+    bias_prior = gtsam.noiseModel.Diagonal.Sigmas(bias_sigmas)
+    add(gtsam.PriorFactorConstantBias(B(0), gtsam.imuBias.ConstantBias(), bias_prior), cg.keyframe_factors[0])
+    if use_imu2:
+        add(gtsam.PriorFactorConstantBias(C(0), gtsam.imuBias.ConstantBias(), bias_prior), cg.keyframe_factors[0])
+    for k in range(n - 1):
+        bucket = cg.interval_factors[k]
+        add(gtsam.CombinedImuFactor(X(k), V(k), X(k + 1), V(k + 1), B(k), B(k + 1), cg.imu1.pims[k]), bucket)
+        if use_imu2:
+            add(gtsam.CombinedImuFactor(X(k), V(k), X(k + 1), V(k + 1), C(k), C(k + 1), cg.imu2.pims[k]), bucket)
+    if config.zupt:
+        cg.stillness = detect_stillness(rec.imu, kf_t, config)
+        for k in np.flatnonzero(cg.stillness):
+            add(factors.zero_velocity_factor(V(int(k) + 1), config.zupt_sigma), cg.interval_factors[k])
+    if use_baro:
+        _add_baro(rec, cg, config, add)
+    if use_mag:
+        _add_mag(rec, cg, config, add)
+    return cg
+
+
+def _add_baro(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> None:
+    kf_t = cg.kf_t
+    half = 0.5 / config.keyframe_hz
+    pressure = np.array([_window_mean(rec.baro.t, rec.baro.pressure, t - half, t + half) for t in kf_t])
+    cg.baro_altitude = factors.isa_altitude_from_pressure(pressure)
+    for k, p in enumerate(pressure):
+        bucket = cg.keyframe_factors[k]
+        add(factors.baro_pressure_factor(X(k), baro_bias_key(k), float(p), config.baro_sigma_m), bucket)
+        if k == 0:
+            continue
+        add(factors.random_walk_factor(baro_bias_key(k - 1), baro_bias_key(k), config.baro_bias_rw, float(kf_t[k] - kf_t[k - 1])), bucket)
+
+
+def _add_mag(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> None:
+    field_B = rec.mag.field @ rec.mag.T_B_S[:3, :3].T
+    norm_ref, dip_ref = _mag_reference(rec)
+    acc_B = rec.imu.accel @ rec.imu.T_B_S[:3, :3].T
+    for j, t in enumerate(rec.mag.t):
+        k = int(np.argmin(np.abs(cg.kf_t - t)))
+        if abs(cg.kf_t[k] - t) > 0.5 / config.keyframe_hz:
+            continue
+        up = acc_B[min(int(np.searchsorted(rec.imu.t, t)), len(rec.imu.t) - 1)]
+        ok = factors.field_is_plausible(
+            field_B[j], up, norm_ref, dip_ref, config.mag_max_norm_dev_frac * norm_ref, config.mag_max_dip_dev_rad
+        )
+        if bool(ok):
+            add(mag_field_heading_factor(X(k), PSI0_KEY, field_B[j], config.mag_sigma_rad, config.mag_robust), cg.keyframe_factors[k])
+
+
+def _window_mean(t: np.ndarray, x: np.ndarray, a: float, b: float) -> float:
+    sel = (t >= a) & (t < b)
+    return float(x[sel].mean()) if sel.any() else float(np.interp(0.5 * (a + b), t, x))

@@ -1,0 +1,54 @@
+"""Configuration of the classical factor graph (dataclasses with working defaults)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from mario_fg.data.recording import ImuNoise
+
+SENSOR_SETS: dict[str, frozenset[str]] = {
+    "base": frozenset(),
+    "sec-imu": frozenset({"imu2"}),
+    "baro": frozenset({"baro"}),
+    "mag": frozenset({"mag"}),
+    "all": frozenset({"imu2", "baro", "mag"}),
+}
+"""The paper's sensor columns for the analytic factors (the primary IMU is always used)."""
+
+DEFAULT_IMU_NOISE = ImuNoise(
+    gyro_noise_density=3e-4,
+    accel_noise_density=2e-3,
+    gyro_bias_random_walk=2e-5,
+    accel_bias_random_walk=3e-4,
+)
+"""Used when a recording carries no noise spec: BMI055/BMI088-class figures, inflated ~2x."""
+
+
+@dataclass
+class GraphConfig:
+    """What the classical graph contains and how much it trusts each sensor.
+
+    Units: Hz, s, m, m/s, rad, rad/s, m/s^2.
+    """
+
+    keyframe_hz: float = 10.0
+    sensors: frozenset[str] = field(default_factory=lambda: SENSOR_SETS["all"])
+    imu_noise_scale: float = 2.0
+    integration_sigma: float = 1e-3
+    initial_pose_sigma: tuple[float, float] = (1e-3, 1e-3)
+    initial_velocity_sigma: float = 1e-2
+    initial_accel_bias_sigma: float = 0.1
+    initial_gyro_bias_sigma: float = 0.01
+    baro_sigma_m: float = 0.3
+    baro_bias_rw: float = 0.05
+    baro_bias_initial_sigma: float = 5.0
+    mag_sigma_rad: float = 0.15
+    mag_robust: str = "cauchy"
+    mag_max_norm_dev_frac: float = 0.15
+    mag_max_dip_dev_rad: float = 0.15
+    zupt: bool = True
+    zupt_gyro_max: float = 0.08
+    zupt_accel_std_max: float = 0.15
+    zupt_sigma: float = 0.02
+    chunk_s: float = 5.0
+    max_iterations: int = 30

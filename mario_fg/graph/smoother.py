@@ -1,0 +1,158 @@
+"""Batch smoothing of the classical graph: chunk-wise initialisation, then one global solve.
+
+Initialising a whole recording by dead reckoning puts Levenberg-Marquardt far from the
+optimum (DESIGN.md: it converges to wrong minima). Instead the keyframes are initialised
+chunk by chunk (``chunk_s``): each chunk is predicted by IMU preintegration from the end of
+the previous one, then solved with the previous chunk's end state held by tight priors.
+The final Levenberg-Marquardt pass over all factors starts from these values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+from scipy.spatial.transform import Rotation
+from gtsam.symbol_shorthand import B, C, V, X
+from tqdm import tqdm
+
+from mario_fg.data.recording import Recording
+from mario_fg.data.trajectory import Trajectory
+from mario_fg.estimate.strapdown import NavState, initial_state
+from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
+from mario_fg.graph.builder import PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
+from mario_fg.graph.config import GraphConfig
+
+HOLD_SIGMA = 1e-4
+
+
+@dataclass
+class GraphSolution:
+    """Keyframe trajectory, IMU biases (accel, gyro) per keyframe, and scalar states."""
+
+    trajectory: Trajectory
+    accel_bias: np.ndarray
+    gyro_bias: np.ndarray
+    psi0: float | None
+    baro_bias: np.ndarray | None
+    final_error: float
+
+
+def _lm(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_iterations: int) -> gtsam.Values:
+    params = gtsam.LevenbergMarquardtParams()
+    params.setMaxIterations(max_iterations)
+    params.setLinearSolverType("MULTIFRONTAL_QR")
+    return gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+
+
+def _predict(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
+    """Insert the IMU-predicted state of keyframe k + 1 from keyframe k."""
+    state = gtsam.NavState(values.atPose3(X(k)), values.atVector(V(k)))
+    bias = values.atConstantBias(B(k))
+    pred = cg.imu1.pims[k].predict(state, bias)
+    values.insert(X(k + 1), pred.pose())
+    values.insert(V(k + 1), pred.velocity())
+    values.insert(B(k + 1), bias)
+    if cg.imu2 is not None:
+        values.insert(C(k + 1), values.atConstantBias(C(k)))
+    if cg.has_baro:
+        values.insert(baro_bias_key(k + 1), values.atDouble(baro_bias_key(k)))
+
+
+def _hold(values: gtsam.Values, cg: ClassicalGraph, k: int) -> gtsam.NonlinearFactorGraph:
+    """Tight priors keeping keyframe k (and psi0) at their current values."""
+    g = gtsam.NonlinearFactorGraph()
+    g.add(gtsam.PriorFactorPose3(X(k), values.atPose3(X(k)), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
+    g.add(gtsam.PriorFactorVector(V(k), values.atVector(V(k)), gtsam.noiseModel.Isotropic.Sigma(3, HOLD_SIGMA)))
+    g.add(gtsam.PriorFactorConstantBias(B(k), values.atConstantBias(B(k)), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
+    if cg.imu2 is not None:
+        g.add(gtsam.PriorFactorConstantBias(C(k), values.atConstantBias(C(k)), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
+    if cg.has_baro:
+        g.add(gtsam.PriorFactorDouble(baro_bias_key(k), values.atDouble(baro_bias_key(k)), gtsam.noiseModel.Isotropic.Sigma(1, HOLD_SIGMA)))
+    return g
+
+
+def _subgraph(cg: ClassicalGraph, indices: list[int]) -> gtsam.NonlinearFactorGraph:
+    g = gtsam.NonlinearFactorGraph()
+    for i in indices:
+        g.add(cg.graph.at(i))
+    return g
+
+
+def _initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsam.Values:
+    values = gtsam.Values()
+    values.insert(X(0), gtsam.Pose3(gtsam.Rot3(rotation_from_wxyz(start.q).as_matrix()), start.p))
+    values.insert(V(0), start.v)
+    values.insert(B(0), gtsam.imuBias.ConstantBias())
+    if cg.imu2 is not None:
+        values.insert(C(0), gtsam.imuBias.ConstantBias())
+    if cg.has_baro:
+        values.insert(baro_bias_key(0), float(cg.baro_altitude[0] - start.p[2]))
+    if cg.has_mag:
+        m_W = rotation_from_wxyz(start.q).apply(rec.mag.T_B_S[:3, :3] @ rec.mag.field[0])
+        values.insert(PSI0_KEY, float(np.arctan2(m_W[1], m_W[0])))
+    return values
+
+
+def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: bool = False) -> GraphSolution:
+    """Classical batch estimate of ``rec`` (keyframe trajectory), starting from :func:`initial_state`."""
+    config = config or GraphConfig()
+    start = initial_state(rec)
+    cg = build_graph(rec, start, config)
+    values = _initial_values(rec, cg, start)
+    n = len(cg.kf_t)
+    per_chunk = max(int(round(config.chunk_s * config.keyframe_hz)), 1)
+    chunk_starts = range(0, n - 1, per_chunk)
+    for k0 in tqdm(chunk_starts, desc="initialising", unit="chunk", disable=not progress):
+        k1 = min(k0 + per_chunk, n - 1)
+        for k in range(k0, k1):
+            _predict(cg, values, k)
+        indices = [i for k in range(k0, k1) for i in cg.interval_factors[k]]
+        indices += [i for k in range(k0 + 1, k1 + 1) for i in cg.keyframe_factors[k]]
+        if k0 == 0:
+            indices += cg.keyframe_factors[0]
+            sub = _subgraph(cg, indices)
+        else:
+            sub = _subgraph(cg, indices)
+            sub.push_back(_hold(values, cg, k0))
+        if cg.has_mag and k0 > 0:
+            sub.add(gtsam.PriorFactorDouble(PSI0_KEY, values.atDouble(PSI0_KEY), gtsam.noiseModel.Isotropic.Sigma(1, 0.05)))
+        chunk_values = _copy_keys(values, sub.keyVector())
+        solved = _lm(sub, chunk_values, config.max_iterations)
+        values.update(solved)
+    result = _lm(cg.graph, values, config.max_iterations)
+    return _solution(cg, result)
+
+
+def _copy_keys(values: gtsam.Values, keys) -> gtsam.Values:
+    """The entries of ``values`` for ``keys`` (typed by the key's symbol letter)."""
+    out = gtsam.Values()
+    for key in keys:
+        letter = chr(gtsam.Symbol(key).chr())
+        if letter == "x":
+            out.insert(key, values.atPose3(key))
+        elif letter == "v":
+            out.insert(key, values.atVector(key))
+        elif letter in "bc":
+            out.insert(key, values.atConstantBias(key))
+        else:
+            out.insert(key, values.atDouble(key))
+    return out
+
+
+def _solution(cg: ClassicalGraph, values: gtsam.Values) -> GraphSolution:
+    n = len(cg.kf_t)
+    poses = [values.atPose3(X(k)) for k in range(n)]
+    p = np.array([pose.translation() for pose in poses])
+    q = wxyz_from_rotation(Rotation.from_matrix(np.array([pose.rotation().matrix() for pose in poses])))
+    v = np.array([values.atVector(V(k)) for k in range(n)])
+    biases = [values.atConstantBias(B(k)) for k in range(n)]
+    return GraphSolution(
+        trajectory=Trajectory(t=cg.kf_t.copy(), p=p, q=q, v=v),
+        accel_bias=np.array([b.accelerometer() for b in biases]),
+        gyro_bias=np.array([b.gyroscope() for b in biases]),
+        psi0=values.atDouble(PSI0_KEY) if cg.has_mag else None,
+        baro_bias=np.array([values.atDouble(baro_bias_key(k)) for k in range(n)]) if cg.has_baro else None,
+        final_error=float(cg.graph.error(values)),
+    )

@@ -1,0 +1,68 @@
+"""The classical graph on a consistent synthetic recording: each aux factor does its job."""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+from synthetic import kinematic_recording
+
+from factors.mag_field import mag_field_residual
+from mario_fg.data.trajectory import ground_truth_trajectory
+from mario_fg.eval import evaluate_trajectories
+from mario_fg.graph.builder import interval_samples
+from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.smoother import solve_batch
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    return kinematic_recording(30.0, seed=1, noise=True)
+
+
+def _metrics(rec, sensors):
+    sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS[sensors]))
+    return sol, evaluate_trajectories(sol.trajectory, ground_truth_trajectory(rec.ground_truth)).metrics
+
+
+def test_barometer_fixes_altitude(noisy):
+    _, base = _metrics(noisy, "base")
+    sol, baro = _metrics(noisy, "baro")
+    assert baro["ate_v"] < 0.1 * base["ate_v"]
+    assert baro["ate_v"] < 0.1
+    # the recording's barometer reads altitude 200 m above the world origin's frame
+    assert np.median(sol.baro_bias) == pytest.approx(200.0, abs=0.5)
+
+
+def test_magnetometer_finds_north_and_bounds_heading(noisy):
+    _, base = _metrics(noisy, "base")
+    sol, mag = _metrics(noisy, "mag")
+    assert sol.psi0 == pytest.approx(np.pi / 2, abs=0.02)
+    assert mag["rot_rmse_deg"] < base["rot_rmse_deg"]
+    assert mag["ate_h"] < base["ate_h"]
+
+
+def test_mag_field_jacobian_matches_numerical():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        R = Rotation.from_euler("zxy", rng.uniform([-np.pi, -1.0, -0.8], [np.pi, 1.0, 0.8])).as_matrix()
+        m = rng.normal(0, 30, 3)
+        psi0 = rng.uniform(-np.pi, np.pi)
+        r0, H, H_psi = mag_field_residual(R, psi0, m)
+        num = np.zeros((1, 6))
+        for i in range(3):
+            d = np.zeros(3)
+            d[i] = 1e-6
+            rp = mag_field_residual(R @ gtsam.Rot3.Expmap(d).matrix(), psi0, m)[0]
+            rm = mag_field_residual(R @ gtsam.Rot3.Expmap(-d).matrix(), psi0, m)[0]
+            num[0, i] = (rp - rm)[0] / 2e-6
+        np.testing.assert_allclose(H, num, atol=1e-6)
+        assert H_psi[0, 0] == -1.0
+
+
+def test_interval_samples_cover_the_interval_exactly():
+    t = np.arange(0.0, 1.0, 0.0125) + 0.003
+    idx, dt = interval_samples(t, 0.1, 0.2)
+    assert dt.sum() == pytest.approx(0.1)
+    assert t[idx[0]] <= 0.1 < t[idx[0] + 1]
