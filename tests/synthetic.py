@@ -50,12 +50,13 @@ def make_recording(seed: int = 0, duration: float = 4.0) -> Recording:
 
 
 def kinematic_recording(duration: float = 20.0, seed: int = 0, noise: bool = False) -> Recording:
-    """Physically consistent recording of smooth head motion (walk along a curve, bobbing, turning).
+    """Physically exact recording of smooth head motion: a walk on a circle with bobbing, turning and
+    nodding, and a smooth 0.15 m/s climb in the second half.
 
-    IMUs are synthesised from the trajectory by numerical differentiation on a 1 kHz grid
-    (errors ~1e-5 m/s^2), at their lever arms; field from an ENU Earth field rotated into B
-    (north at azimuth pi/2), pressure from the ISA model of the true altitude (plus 0.8 m/s of
-    climb on a ramp halfway).
+    Everything is analytic: R_W_B = R_z(yaw) L R_x(pitch) (L: level CPF facing +X_W), the body rate
+    w_B = R_x^T L^T e_z yaw' + e_x pitch', its derivative, and the specific force at each IMU's
+    lever arm r: a_S = p'' + R_W_B ([alpha_B]x + [w_B]x^2) r. Field: ENU Earth field (north at
+    azimuth pi/2, dip 60 deg, 45 uT) rotated into B; pressure: ISA of 200 m + the true altitude.
     """
     from scipy.spatial.transform import Rotation
 
@@ -63,33 +64,36 @@ def kinematic_recording(duration: float = 20.0, seed: int = 0, noise: bool = Fal
     from mario_fg.preprocess.baro import altitude_to_pressure
 
     rng = np.random.default_rng(seed)
-    dt = 1e-3
-    t = np.arange(0, duration + dt / 2, dt)
-    s = 1.2 * t
-    climb = 0.15 * np.clip(t - duration / 2, 0, None)
-    p = np.column_stack([3 * np.sin(s / 3), 3 - 3 * np.cos(s / 3), 1.6 + 0.03 * np.sin(2 * np.pi * 1.8 * t) + climb])
-    yaw = s / 3 + 0.3 * np.sin(0.7 * t)
-    pitch = 0.1 * np.sin(1.3 * t)
-    level = Rotation.from_matrix(np.column_stack([[0, 1.0, 0], [0, 0, 1.0], [1.0, 0, 0]]))  # forward = +X_W
-    r_WB = Rotation.from_euler("z", yaw[:, None]) * level * Rotation.from_euler("X", pitch[:, None])
-    v = np.gradient(p, dt, axis=0)
+    t = np.arange(0, duration, 1e-3)
+    om, wb, wy, wp = 0.4, 2 * np.pi * 1.8, 0.7, 1.3
+    x = t - duration / 2
+    sig = 1.0 / (1.0 + np.exp(-x))
+    p = np.column_stack([3 * np.sin(om * t), 3 - 3 * np.cos(om * t), 1.6 + 0.03 * np.sin(wb * t) + 0.15 * np.logaddexp(0, x)])
+    v = np.column_stack([3 * om * np.cos(om * t), 3 * om * np.sin(om * t), 0.03 * wb * np.cos(wb * t) + 0.15 * sig])
+    a = np.column_stack([-3 * om**2 * np.sin(om * t), 3 * om**2 * np.cos(om * t), -0.03 * wb**2 * np.sin(wb * t) + 0.15 * sig * (1 - sig)])
+    yaw, dyaw, ddyaw = om * t + 0.3 * np.sin(wy * t), om + 0.3 * wy * np.cos(wy * t), -0.3 * wy**2 * np.sin(wy * t)
+    pitch, dpitch, ddpitch = 0.1 * np.sin(wp * t), 0.1 * wp * np.cos(wp * t), -0.1 * wp**2 * np.sin(wp * t)
+    level = Rotation.from_matrix(np.column_stack([[0, 1.0, 0], [0, 0, 1.0], [1.0, 0, 0]]))
+    r_x = Rotation.from_euler("x", pitch[:, None])
+    r_WB = Rotation.from_euler("z", yaw[:, None]) * level * r_x
+    e_x = np.array([1.0, 0, 0])
+    u = level.inv().apply([0, 0, 1.0])
+    rxt_u = r_x.inv().apply(u)
+    w_B = rxt_u * dyaw[:, None] + np.outer(dpitch, e_x)
+    alpha_B = -np.cross(e_x, rxt_u) * (dpitch * dyaw)[:, None] + rxt_u * ddyaw[:, None] + np.outer(ddpitch, e_x)
 
     def imu(name, T, rate):
         r_BS = Rotation.from_matrix(T[:3, :3])
-        p_S = p + r_WB.apply(T[:3, 3])
-        a_S = np.gradient(np.gradient(p_S, dt, axis=0), dt, axis=0)
-        r_WS = r_WB * r_BS
-        rel = (r_WS[:-1].inv() * r_WS[1:]).as_rotvec() / dt
-        gyro = np.vstack([rel, rel[-1]])
-        gyro = 0.5 * (gyro + np.vstack([gyro[:1], gyro[:-1]]))
-        accel = r_WS.inv().apply(a_S - GRAVITY_W)
-        step = int(round(1000 / rate))
-        sl = slice(2, -2, step)
-        g, a = gyro[sl], accel[sl]
+        lever = T[:3, 3]
+        centri = np.cross(alpha_B, lever) + np.cross(w_B, np.cross(w_B, lever))
+        a_S = a + r_WB.apply(centri)
+        sel = slice(0, None, int(round(1000 / rate)))
+        g = r_BS.inv().apply(w_B[sel])
+        f = (r_WB[sel] * r_BS).inv().apply(a_S[sel] - GRAVITY_W)
         if noise:
             g = g + 2e-3 * rng.standard_normal(g.shape) + [2e-3, -1e-3, 1.5e-3]
-            a = a + 2e-2 * rng.standard_normal(a.shape) + [0.03, -0.02, 0.04]
-        return ImuStream(name, t[sl], g, a, T_B_S=T, noise=ImuNoise(1e-4, 1e-3, 1e-6, 1e-4))
+            f = f + 2e-2 * rng.standard_normal(f.shape) + [0.03, -0.02, 0.04]
+        return ImuStream(name, t[sel], g, f, T_B_S=T, noise=ImuNoise(1e-4, 1e-3, 1e-6, 1e-4))
 
     T1 = np.eye(4)
     T1[:3, :3] = Rotation.from_rotvec([0.1, -1.2, 0.3]).as_matrix()
@@ -97,22 +101,18 @@ def kinematic_recording(duration: float = 20.0, seed: int = 0, noise: bool = Fal
     T2 = np.eye(4)
     T2[:3, :3] = Rotation.from_rotvec([-0.2, 1.1, 0.1]).as_matrix()
     T2[:3, 3] = [0.07, 0.0, -0.01]
-    tm = t[2:-2:100]
     inc = np.radians(60.0)
     m_W = 45.0 * np.array([0.0, np.cos(inc), -np.sin(inc)])
-    k_m = np.searchsorted(t, tm)
-    field_B = r_WB[k_m].inv().apply(m_W)
-    tb = t[2:-2:20]
-    pressure = altitude_to_pressure(200.0 + p[np.searchsorted(t, tb), 2])
+    field_B = r_WB[::100].inv().apply(m_W)
+    pressure = altitude_to_pressure(200.0 + p[::20, 2])
     if noise:
         field_B = field_B + 0.5 * rng.standard_normal(field_B.shape)
         pressure = pressure + 2.0 * rng.standard_normal(pressure.shape)
-    gt = GroundTruth(t=t[2:-2], p=p[2:-2], q=wxyz_from_rotation(r_WB[2:-2]), v=v[2:-2])
     return Recording(
         imu=imu("imu-right", T1, 1000.0),
         imu2=imu("imu-left", T2, 500.0),
-        mag=MagStream("mag0", tm, field_B, noise_std=0.5),
-        baro=BaroStream("baro0", tb, pressure, noise_std=2.0),
-        ground_truth=gt,
+        mag=MagStream("mag0", t[::100], field_B, noise_std=0.5),
+        baro=BaroStream("baro0", t[::20], pressure, noise_std=2.0),
+        ground_truth=GroundTruth(t=t, p=p, q=wxyz_from_rotation(r_WB), v=v),
         metadata={"source": "tests.kinematic_recording", "seed": seed},
     )

@@ -1,8 +1,9 @@
 """Strapdown inertial navigation of the primary IMU (no aiding): the drift baseline.
 
-The IMU frame S is integrated in W (g_W = (0, 0, -9.81)): R_{k+1} = R_k Exp(w_k dt),
-v_{k+1} = v_k + a_k dt, p_{k+1} = p_k + v_k dt + a_k dt^2 / 2 with a_k = R_k f_k + g_W
-(constant over each sample interval). Body poses follow from T_B_S:
+The IMU frame S is integrated in W (g_W = (0, 0, -9.81)) with each sample interval's
+midpoint measurements w_k = (w_i + w_{i+1}) / 2, f_k likewise (second order; holding the
+first sample biases the attitude by O(dt)): R_{k+1} = R_k Exp(w_k dt),
+v_{k+1} = v_k + a_k dt, p_{k+1} = p_k + v_k dt + a_k dt^2 / 2 with a_k = R_k f_k + g_W. Body poses follow from T_B_S:
 R_W_B = R_W_S R_B_S^T, p_B = p_S - R_W_B t_B_S, and the sensor's initial velocity
 v_S = v_B + R_W_B (w_B x t_B_S). The orientation chain is a parallel prefix product of
 per-sample quaternion increments, so integration is vectorised (O(N log N)).
@@ -90,20 +91,22 @@ def integrate_imu(imu: ImuStream, start: NavState) -> Trajectory:
     r_WB0 = rotation_from_wxyz(start.q)
     r_WS0 = r_WB0 * R_BS
     dt = np.diff(imu.t)
-    dq = wxyz_from_rotation(Rotation.from_rotvec(imu.gyro[:-1] * dt[:, None]))
+    gyro_mid = 0.5 * (imu.gyro[:-1] + imu.gyro[1:])
+    accel_mid = 0.5 * (imu.accel[:-1] + imu.accel[1:])
+    dq = wxyz_from_rotation(Rotation.from_rotvec(gyro_mid * dt[:, None]))
     q_S = np.empty((n, 4))
     q_S[0] = wxyz_from_rotation(r_WS0)
     q_S[1:] = quat_multiply(q_S[0], cumulative_quat_product(dq))
     r_WS = rotation_from_wxyz(q_S)
-    a = r_WS.apply(imu.accel) + GRAVITY_W
+    a = r_WS[:-1].apply(accel_mid) + GRAVITY_W
     w_B0 = R_BS.apply(imu.gyro[0])
     v0 = start.v + r_WB0.apply(np.cross(w_B0, t_BS))
     v = np.empty((n, 3))
     v[0] = v0
-    v[1:] = v0 + np.cumsum(a[:-1] * dt[:, None], axis=0)
+    v[1:] = v0 + np.cumsum(a * dt[:, None], axis=0)
     p = np.empty((n, 3))
     p[0] = start.p + r_WB0.apply(t_BS)
-    p[1:] = p[0] + np.cumsum(v[:-1] * dt[:, None] + 0.5 * a[:-1] * dt[:, None] ** 2, axis=0)
+    p[1:] = p[0] + np.cumsum(v[:-1] * dt[:, None] + 0.5 * a * dt[:, None] ** 2, axis=0)
     r_WB = r_WS * R_BS.inv()
     w_B = R_BS.apply(imu.gyro)
     v_B = v - r_WB.apply(np.cross(w_B, t_BS))

@@ -5,8 +5,8 @@ W), V_k (velocity in W), B_k (bias of IMU 1), and with the secondary IMU B2_k; w
 barometer a random-walk altitude bias b_k; with the magnetometer one azimuth of magnetic
 north psi0 (the world's yaw is fixed by the prior on X_0).
 
-Factors: ``CombinedImuFactor`` per IMU between keyframes, each with ``body_P_sensor`` =
-T_B_S (GTSAM corrects rotation and the centripetal lever-arm term, not alpha x r);
+Factors: ``CombinedImuFactor`` per IMU between keyframes, on measurements moved to the body
+origin first (``preprocess.lever_arm``: GTSAM's ``body_P_sensor`` omits the alpha x r term);
 barometric altitude (``factors.baro_pressure_factor``, mean pressure over the keyframe
 interval); magnetometer field heading (``factors.mag_field_heading_factor``, Cauchy
 kernel, gated on field norm and dip against the recording's median); zero velocity where
@@ -28,6 +28,7 @@ from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.estimate.strapdown import NavState
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.graph.config import DEFAULT_IMU_NOISE, GraphConfig
+from mario_fg.preprocess.lever_arm import imu_at_body_origin
 from mario_fg.preprocess.mag import dip_angle
 
 PSI0_KEY = gtsam.symbol("m", 0)
@@ -40,7 +41,7 @@ def baro_bias_key(k: int) -> int:
 
 
 def imu_params(imu: ImuStream, config: GraphConfig) -> gtsam.PreintegrationCombinedParams:
-    """Preintegration parameters from the stream's noise spec (or defaults), scaled by ``imu_noise_scale``."""
+    """Preintegration parameters (body-origin measurements) from the stream's noise spec or defaults."""
     noise = imu.noise or DEFAULT_IMU_NOISE
     s = config.imu_noise_scale
     p = gtsam.PreintegrationCombinedParams.MakeSharedU(GRAVITY)
@@ -49,19 +50,21 @@ def imu_params(imu: ImuStream, config: GraphConfig) -> gtsam.PreintegrationCombi
     p.setBiasOmegaCovariance((s * noise.gyro_bias_random_walk) ** 2 * np.eye(3))
     p.setBiasAccCovariance((s * noise.accel_bias_random_walk) ** 2 * np.eye(3))
     p.setIntegrationCovariance(config.integration_sigma**2 * np.eye(3))
-    p.setBodyPSensor(gtsam.Pose3(imu.T_B_S))
     return p
 
 
-def interval_samples(t: np.ndarray, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
-    """Indices and durations of the samples (held constant) that cover [t_a, t_b)."""
-    first = max(int(np.searchsorted(t, t_a, side="right")) - 1, 0)
-    last = int(np.searchsorted(t, t_b, side="left"))
-    idx = np.arange(first, max(last, first + 1))
-    starts = np.maximum(t[idx], t_a)
-    ends = np.minimum(np.append(t[idx[1:]], t_b), t_b)
-    keep = ends > starts
-    return idx[keep], (ends - starts)[keep]
+def interval_measurements(t: np.ndarray, x: np.ndarray, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise-constant measurements and durations covering [t_a, t_b).
+
+    The interval is cut at every sample time; each piece gets the linear interpolation of
+    ``x`` at its midpoint (for whole sample intervals: the mean of the two end samples), a
+    second-order rule that removes the O(dt) bias of holding the first sample.
+    """
+    inner = t[(t > t_a) & (t < t_b)]
+    cuts = np.concatenate([[t_a], inner, [t_b]])
+    mid = 0.5 * (cuts[:-1] + cuts[1:])
+    values = np.column_stack([np.interp(mid, t, x[:, k]) for k in range(x.shape[1])])
+    return values, np.diff(cuts)
 
 
 @dataclass
@@ -73,15 +76,16 @@ class Preintegrated:
 
 
 def preintegrate(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> Preintegrated:
-    """Preintegrate ``imu`` over each [kf_t[k], kf_t[k+1]) with zero bias linearisation point."""
+    """Preintegrate ``imu`` (moved to the body origin) over each [kf_t[k], kf_t[k+1]), zero-bias linearisation."""
+    imu = imu_at_body_origin(imu)
     params = imu_params(imu, config)
     pims = []
     zero = gtsam.imuBias.ConstantBias()
     for k in range(len(kf_t) - 1):
         pim = gtsam.PreintegratedCombinedMeasurements(params, zero)
-        idx, dt = interval_samples(imu.t, kf_t[k], kf_t[k + 1])
-        for i, d in zip(idx, dt):
-            pim.integrateMeasurement(imu.accel[i], imu.gyro[i], float(d))
+        meas, dt = interval_measurements(imu.t, np.hstack([imu.accel, imu.gyro]), kf_t[k], kf_t[k + 1])
+        for m, d in zip(meas, dt):
+            pim.integrateMeasurement(m[:3], m[3:], float(d))
         pims.append(pim)
     return Preintegrated(pims=pims, params=params)
 

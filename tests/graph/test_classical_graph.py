@@ -11,7 +11,7 @@ from synthetic import kinematic_recording
 from factors.mag_field import mag_field_residual
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
-from mario_fg.graph.builder import interval_samples
+from mario_fg.graph.builder import interval_measurements
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.smoother import solve_batch
 
@@ -61,8 +61,27 @@ def test_mag_field_jacobian_matches_numerical():
         assert H_psi[0, 0] == -1.0
 
 
-def test_interval_samples_cover_the_interval_exactly():
+def test_interval_measurements_cover_the_interval_with_midpoint_values():
     t = np.arange(0.0, 1.0, 0.0125) + 0.003
-    idx, dt = interval_samples(t, 0.1, 0.2)
-    assert dt.sum() == pytest.approx(0.1)
-    assert t[idx[0]] <= 0.1 < t[idx[0] + 1]
+    x = np.column_stack([2.0 * t + 1.0, -t])
+    values, dt = interval_measurements(t, x, 0.1, 0.2)
+    assert dt.sum() == pytest.approx(0.1) and np.all(dt > 0)
+    # a linear signal integrates exactly: the sum of value * dt is its integral
+    np.testing.assert_allclose(values.T @ dt, [0.2**2 - 0.1**2 + 0.1, -(0.2**2 - 0.1**2) / 2], atol=1e-12)
+
+
+def test_noise_free_recording_recovered_to_centimetres_with_every_sensor_set():
+    rec = kinematic_recording(20.0, seed=0, noise=False)
+    gt = ground_truth_trajectory(rec.ground_truth)
+    for sensors in SENSOR_SETS:
+        sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS[sensors]))
+        m = evaluate_trajectories(sol.trajectory, gt).metrics
+        assert m["ate_h"] < 0.03, sensors
+        assert m["ate_v"] < 0.1, sensors
+        assert m["rot_rmse_deg"] < 0.01, sensors
+
+
+def test_all_sensors_beat_every_single_one_on_noisy_data(noisy):
+    gt = ground_truth_trajectory(noisy.ground_truth)
+    ate = {s: evaluate_trajectories(solve_batch(noisy, GraphConfig(sensors=SENSOR_SETS[s])).trajectory, gt).metrics["ate"] for s in SENSOR_SETS}
+    assert ate["all"] < min(ate[s] for s in ("base", "sec-imu", "baro", "mag"))
