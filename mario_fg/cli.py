@@ -16,6 +16,9 @@ from mario_fg.errors import InputError
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "mario_fg.commands.info",
     "mario_fg.commands.evaluate",
+    "mario_fg.commands.simulate",
+    "mario_fg.commands.estimate",
+    "mario_fg.commands.demo",
 )
 
 

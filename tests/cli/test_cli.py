@@ -74,3 +74,22 @@ def test_bad_input_one_line_error_and_exit_2(tmp_path, recording, capsys, args, 
 def test_console_script_runs_as_a_module():
     proc = subprocess.run([sys.executable, "-m", "mario_fg.cli", "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "evaluate" in proc.stdout and "info" in proc.stdout
+
+
+def test_estimate_then_evaluate(tmp_path, capsys):
+    from synthetic import kinematic_recording
+
+    rec_path = tmp_path / "rec.h5"
+    save_recording(kinematic_recording(12.0, seed=2, noise=True), rec_path)
+    results = {}
+    for method in ("strapdown", "classical"):
+        est = tmp_path / f"{method}.tum"
+        assert main(["estimate", str(rec_path), "--method", method, "--out", str(est), "--quiet"]) == 0
+        assert "x real time" in capsys.readouterr().out
+        assert main(["evaluate", "--est", str(est), "--gt", str(rec_path), "--json", str(tmp_path / f"{method}.json")]) == 0
+        results[method] = json.loads((tmp_path / f"{method}.json").read_text())
+    assert results["classical"]["ate_v"] < 0.2 * results["strapdown"]["ate_v"]
+    assert results["classical"]["ate"] < results["strapdown"]["ate"]
+    code = main(["estimate", str(rec_path), "--keyframe-hz", "0", "--out", str(tmp_path / "x.tum")])
+    assert code == 2 and "--keyframe-hz 0 must be in" in capsys.readouterr().err
+    assert not (tmp_path / "x.tum").exists()

@@ -82,28 +82,46 @@ def test_random_walk_factor_residual_and_sigma(values) -> None:
         random_walk_factor(B, B1, 0.02, 0.0)
 
 
-def test_graph_baro_fixes_altitude_with_bias_prior(head, to_pose) -> None:
-    """Level heads (body +Y up) with priors that leave world z free: baro factors + bias prior
-    recover z_k = h_k - b, with b following its random walk chain."""
+def _baro_graph(head, to_pose, bias_prior: bool) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values, np.ndarray]:
+    """Level heads (body +Y up) whose priors leave world z free, baro factors with a constant
+    bias 2.5 m, the bias chained by a random walk. Returns graph, initial values, true z."""
     n = 10
     rng = np.random.default_rng(5)
     z_true = np.cumsum(rng.normal(0.0, 0.2, n))
-    b_true = 2.5
     graph = gtsam.NonlinearFactorGraph()
     initial = gtsam.Values()
     free_z = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-4, 1e-4, 1e-4, 1e-4, 1e6, 1e-4]))
-    graph.add(scalar_prior_factor(gtsam.symbol("b", 0), b_true, 1e-3))
+    if bias_prior:
+        graph.add(scalar_prior_factor(gtsam.symbol("b", 0), 2.5, 1e-3))
     for k in range(n):
         x, b = gtsam.symbol("x", k), gtsam.symbol("b", k)
         R = head(rng.uniform(-np.pi, np.pi))
         graph.add(gtsam.PriorFactorPose3(x, to_pose(R, [k * 0.5, 0.0, 0.0]), free_z))
-        graph.add(baro_altitude_factor(x, b, z_true[k] + b_true, 0.05))
+        graph.add(baro_altitude_factor(x, b, z_true[k] + 2.5, 0.05))
         if k:
             graph.add(random_walk_factor(gtsam.symbol("b", k - 1), b, 0.01, 0.1))
         initial.insert(x, to_pose(R, [k * 0.5, 0.0, 3.0]))
         initial.insert(b, 0.0)
+    return graph, initial, z_true
+
+
+def test_graph_baro_fixes_altitude_with_bias_prior(head, to_pose) -> None:
+    graph, initial, z_true = _baro_graph(head, to_pose, bias_prior=True)
     result = gtsam.LevenbergMarquardtOptimizer(graph, initial).optimize()
-    z = np.array([result.atPose3(gtsam.symbol("x", k)).translation()[2] for k in range(n)])
-    b = np.array([result.atDouble(gtsam.symbol("b", k)) for k in range(n)])
+    z = np.array([result.atPose3(gtsam.symbol("x", k)).translation()[2] for k in range(len(z_true))])
+    b = np.array([result.atDouble(gtsam.symbol("b", k)) for k in range(len(z_true))])
     np.testing.assert_allclose(z, z_true, atol=1e-6)
-    np.testing.assert_allclose(b, b_true, atol=1e-6)
+    np.testing.assert_allclose(b, 2.5, atol=1e-6)
+
+
+def test_graph_altitude_and_bias_are_jointly_unobservable_without_a_bias_prior(head, to_pose) -> None:
+    """Without the bias prior, raising every z and lowering every b by the same amount costs
+    nothing (up to the 1e6 m prior sigma on z)."""
+    graph, initial, z_true = _baro_graph(head, to_pose, bias_prior=False)
+    keys = [k for i in range(len(z_true)) for k in (gtsam.symbol("x", i), gtsam.symbol("b", i))]
+    A, _ = graph.linearize(initial).jacobian(gtsam.Ordering(keys))
+    # level heads: world z is body +Y, tangent index 4 of each pose; b follows its pose
+    null = np.tile(np.array([0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0]), len(z_true))
+    eigval = np.linalg.eigvalsh(A.T @ A)
+    assert np.linalg.norm(A @ null) / np.linalg.norm(null) < 1e-5
+    assert eigval[0] < 1e-10 * eigval[-1] and eigval[1] > 1e9 * eigval[0]

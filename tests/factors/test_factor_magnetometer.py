@@ -212,3 +212,28 @@ def test_mag_pose_factor_jacobians_and_rank(heads, check_jacobians, values, to_p
 def test_mag_pose_factor_rejects_zero_field() -> None:
     with pytest.raises(ValueError, match="non-zero"):
         mag_pose_factor(X, np.ones(3), np.zeros(3), 1.0)
+
+
+def test_graph_psi0_is_estimated_when_x0_yaw_is_fixed(head, to_pose) -> None:
+    """The world's yaw comes from a prior on X0; psi0 has no prior and is learned from the
+    magnetometer at X0 (declination 10 deg), after which the mag fixes X1's yaw."""
+    X1 = gtsam.symbol("x", 1)
+    psi0_true = np.pi / 2 - np.radians(10.0)
+    R0, R1 = head(0.5, 0.3, 0.1), head(-2.5, -0.6, 0.7)
+    graph = gtsam.NonlinearFactorGraph()
+    graph.add(gtsam.PriorFactorPose3(X, to_pose(R0, np.zeros(3)), gtsam.noiseModel.Isotropic.Sigma(6, 1e-4)))
+    graph.add(
+        gtsam.AttitudeFactorPose3(
+            X1, gtsam.Unit3(E_Z), gtsam.noiseModel.Isotropic.Sigma(2, 1e-4), gtsam.Unit3(R1.T @ E_Z)
+        )
+    )
+    graph.add(gtsam.PoseTranslationPrior3D(X1, np.ones(3), gtsam.noiseModel.Isotropic.Sigma(3, 1e-4)))
+    for key, R in ((X, R0), (X1, R1)):
+        graph.add(mag_yaw_factor(key, PSI0, float(predicted_compass_heading(R, psi0_true)), 0.02))
+    initial = gtsam.Values()
+    initial.insert(X, to_pose(head(0.4, 0.3, 0.1), np.zeros(3)))
+    initial.insert(X1, to_pose(head(-2.0, -0.6, 0.7), np.ones(3)))
+    initial.insert(PSI0, 0.0)
+    result = gtsam.LevenbergMarquardtOptimizer(graph, initial).optimize()
+    assert np.angle(np.exp(1j * (result.atDouble(PSI0) - psi0_true))) == pytest.approx(0.0, abs=1e-6)
+    assert heading(result.atPose3(X1).rotation().matrix()) == pytest.approx(-2.5, abs=1e-6)

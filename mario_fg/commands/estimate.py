@@ -1,0 +1,61 @@
+"""``mario-fg estimate REC --method ... --out EST.tum``: estimate a trajectory from a recording."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from mario_fg.data.h5format import load_recording
+from mario_fg.data.recording import Recording
+from mario_fg.data.trajectory import Trajectory, write_trajectory
+from mario_fg.errors import InputError
+from mario_fg.estimate.strapdown import strapdown
+from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.smoother import solve_batch
+
+METHODS = ("strapdown", "classical")
+STRAPDOWN_OUTPUT_HZ = 200.0
+
+
+def decimate(traj: Trajectory, rate_hz: float) -> Trajectory:
+    """Every k-th pose so that the output rate is about ``rate_hz`` (the last pose is kept)."""
+    step = max(int(round(1.0 / (rate_hz * float(np.median(np.diff(traj.t)))))), 1)
+    idx = np.unique(np.append(np.arange(0, len(traj), step), len(traj) - 1))
+    return Trajectory(t=traj.t[idx], p=traj.p[idx], q=traj.q[idx], v=None if traj.v is None else traj.v[idx])
+
+
+def estimate(rec: Recording, method: str, sensors: str = "all", keyframe_hz: float = 10.0, progress: bool = False) -> Trajectory:
+    """Run one estimator on ``rec``: ``strapdown`` (200 Hz output) or ``classical`` (keyframes)."""
+    if method == "strapdown":
+        return decimate(strapdown(rec), STRAPDOWN_OUTPUT_HZ)
+    if method == "classical":
+        config = GraphConfig(keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[sensors])
+        return solve_batch(rec, config, progress=progress).trajectory
+    raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+
+
+def run(args: argparse.Namespace) -> int:
+    rec = load_recording(args.recording)
+    if not 0 < args.keyframe_hz <= rec.imu.rate_hz:
+        raise InputError(f"--keyframe-hz {args.keyframe_hz:g} must be in (0, {rec.imu.rate_hz:.0f}] (the primary IMU rate)")
+    t0 = time.perf_counter()
+    traj = estimate(rec, args.method, args.sensors, args.keyframe_hz, progress=not args.quiet)
+    wall = time.perf_counter() - t0
+    write_trajectory(args.out, traj)
+    print(f"{args.method} ({args.sensors}): {len(traj)} poses over {rec.duration:.1f} s in {wall:.2f} s "
+          f"({rec.duration / max(wall, 1e-9):.0f}x real time) -> {args.out}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("estimate", help="estimate the head trajectory of a recording")
+    p.add_argument("recording", help="recording file (.h5)")
+    p.add_argument("--method", choices=METHODS, default="classical", help="estimator (default: classical)")
+    p.add_argument("--sensors", choices=tuple(SENSOR_SETS), default="all", help="analytic factors besides the primary IMU (default: all)")
+    p.add_argument("--smoother", choices=("batch",), default="batch", help="smoother for graph methods (default: batch)")
+    p.add_argument("--keyframe-hz", type=float, default=10.0, help="keyframe rate of the graph (default: 10)")
+    p.add_argument("--out", required=True, help="output trajectory: .tum (TUM) or .csv")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)

@@ -1,0 +1,93 @@
+"""``mario-fg simulate``: synthetic Aria-like recordings, or a whole benchmark.
+
+    mario-fg simulate --scenario mixed --duration 1200 --seed 1 --out rec.h5 \\
+        [--tum gt.tum] [--tlio DIR] [--plot fig.png] [--noise-free]
+    mario-fg simulate --virtual closed_loop_trajectory.csv --out rec.h5
+    mario-fg simulate --benchmark DIR [--subjects 10] [--per-subject 2] [--duration 600]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+from mario_fg.errors import InputError
+from mario_fg.sim.config import SCENARIOS, SimConfig
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("simulate", help="simulate a recording (or a benchmark) of a person wearing the glasses")
+    p.add_argument("--scenario", default="walk", help=f"activity mix: {', '.join(SCENARIOS)} (default walk)")
+    p.add_argument("--duration", type=float, default=None, help="seconds (default 60; benchmark 600)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--subject", type=int, default=None, help="subject id (default: the seed)")
+    p.add_argument("--noise-free", action="store_true", help="ideal sensors (no noise, bias, offsets, disturbances)")
+    p.add_argument("--out", help="output recording (.h5)")
+    p.add_argument("--tum", help="also write the ground-truth device trajectory as TUM")
+    p.add_argument("--tlio", help="also export to a TLIO sequence folder")
+    p.add_argument("--plot", help="also write an overview figure (PNG)")
+    p.add_argument("--virtual", metavar="MPS_CSV", help="synthesise the sensors along an MPS closed_loop_trajectory.csv")
+    p.add_argument("--benchmark", metavar="DIR", help="generate a benchmark (train/val/test split by subject) into DIR")
+    p.add_argument("--subjects", type=int, default=10, help="benchmark: number of subjects (default 10)")
+    p.add_argument("--per-subject", type=int, default=2, help="benchmark: recordings per subject (default 2)")
+    p.set_defaults(func=run)
+
+
+def _check(args: argparse.Namespace) -> None:
+    if args.scenario not in SCENARIOS:
+        raise InputError(f"unknown scenario {args.scenario!r} (choose from {', '.join(SCENARIOS)})")
+    if args.duration is not None and not (math.isfinite(args.duration) and 1.0 <= args.duration <= 24 * 3600):
+        raise InputError(f"--duration must be between 1 s and 24 h, got {args.duration}")
+    if args.benchmark:
+        if args.subjects < 1 or args.per_subject < 1:
+            raise InputError("--subjects and --per-subject must be at least 1")
+    elif not args.out:
+        raise InputError("--out FILE.h5 is required (or use --benchmark DIR)")
+
+
+def run(args: argparse.Namespace) -> int:
+    _check(args)
+    if args.benchmark:
+        from mario_fg.sim.benchmark import BenchmarkSpec, generate_benchmark
+
+        spec = BenchmarkSpec(
+            subjects=args.subjects, recordings_per_subject=args.per_subject, duration=args.duration or 600.0, seed=args.seed
+        )
+        manifest = generate_benchmark(args.benchmark, spec)
+        print(json.dumps({"benchmark": args.benchmark, "subjects": manifest["subjects"], "recordings": len(manifest["recordings"])}))
+        return 0
+
+    from mario_fg.data.h5format import save_recording
+    from mario_fg.sim.simulate import simulate_recording
+
+    cfg = SimConfig(
+        scenario=args.scenario, duration=args.duration or 60.0, seed=args.seed, subject_id=args.subject, noise_free=args.noise_free
+    )
+    start = time.perf_counter()
+    if args.virtual:
+        from mario_fg.sim.virtual import virtual_recording_from_mps
+
+        rec = virtual_recording_from_mps(args.virtual, cfg)
+    else:
+        rec = simulate_recording(cfg)
+    wall = time.perf_counter() - start
+    rec.validate("simulated recording")
+    save_recording(rec, args.out)
+    if args.tum:
+        from mario_fg.data.trajectory import ground_truth_trajectory, write_tum
+
+        write_tum(args.tum, ground_truth_trajectory(rec.ground_truth))
+    if args.tlio:
+        from mario_fg.data.tlio import export_tlio
+
+        export_tlio(rec, args.tlio)
+    if args.plot:
+        if rec.ground_truth.lower_body is None:
+            raise InputError("--plot needs a simulated person (not available with --virtual)")
+        from mario_fg.sim.plot import plot_recording
+
+        plot_recording(rec, args.plot)
+    print(json.dumps({"out": args.out, "duration_s": round(rec.duration, 3), "sim_wall_s": round(wall, 3)}))
+    return 0
