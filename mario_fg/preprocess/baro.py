@@ -12,27 +12,21 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-P0_PA = 101_325.0
-T0_K = 288.15
-LAPSE_K_PER_M = 0.0065
-R_DRY_AIR = 287.05
-G0 = 9.80665
-ISA_EXPONENT = R_DRY_AIR * LAPSE_K_PER_M / G0
+from factors.barometer import ISA_G0, ISA_LAPSE_K_PER_M, ISA_P0_PA, ISA_R_J_PER_KG_K, ISA_T0_K
+from factors.barometer import isa_altitude_from_pressure as pressure_to_altitude
+
+ISA_EXPONENT = ISA_R_J_PER_KG_K * ISA_LAPSE_K_PER_M / ISA_G0
+
+__all__ = ["altitude_to_pressure", "baro_altitude_velocity", "moving_average", "pressure_to_altitude"]
 
 ALTITUDE_WINDOW = 1001
 VELOCITY_WINDOW = 101
 
 
-def pressure_to_altitude(p_pa: np.ndarray | float) -> np.ndarray:
-    """ISA altitude (m above the 101325 Pa level) from static pressure in Pa."""
-    p = np.asarray(p_pa, dtype=np.float64)
-    return (T0_K / LAPSE_K_PER_M) * (1.0 - (p / P0_PA) ** ISA_EXPONENT)
-
-
 def altitude_to_pressure(h_m: np.ndarray | float) -> np.ndarray:
     """Inverse of :func:`pressure_to_altitude`: ISA static pressure (Pa) at altitude ``h_m``."""
     h = np.asarray(h_m, dtype=np.float64)
-    return P0_PA * (1.0 - h * LAPSE_K_PER_M / T0_K) ** (1.0 / ISA_EXPONENT)
+    return ISA_P0_PA * (1.0 - h * ISA_LAPSE_K_PER_M / ISA_T0_K) ** (1.0 / ISA_EXPONENT)
 
 
 def moving_average(x: np.ndarray, window: int, causal: bool = False) -> np.ndarray:

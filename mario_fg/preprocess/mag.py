@@ -14,21 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from factors.magnetometer import tilt_compensated_heading as mag_heading
 from mario_fg.geometry import rotation_from_wxyz
 
-DIP_EPS = 1e-9
-
-
-def mag_heading(field_B: np.ndarray, up_B: np.ndarray) -> np.ndarray:
-    """Compass heading (rad, north -> east) of the CPF forward axis; (N,3) inputs in B."""
-    m = np.asarray(field_B, dtype=np.float64)
-    u = np.asarray(up_B, dtype=np.float64)
-    m = m / np.linalg.norm(m, axis=-1, keepdims=True)
-    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
-    e = np.cross(m, u)
-    e = e / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), DIP_EPS)
-    n = np.cross(u, e)
-    return np.arctan2(e[..., 2], n[..., 2])
+__all__ = ["dip_angle", "mag_heading", "up_from_attitude"]
 
 
 def up_from_attitude(q_W_B: np.ndarray) -> np.ndarray:
