@@ -1,10 +1,12 @@
-"""Magnetometer field-heading factor on (Pose3 X_W_B, Double psi0): tilt taken from the state.
+"""Magnetometer field-heading factor on (Pose3 X_W_B, Double psi0, Vector3 hard iron).
 
-The body-frame field m_B rotated into W, h = R_W_B m_B, has horizontal azimuth
-alpha = atan2(h_y, h_x) (CCW from world +X). Magnetic north lies at azimuth psi0 in W, so the
-residual is wrap(alpha - psi0) (rad). Unlike ``factors.magnetometer.mag_yaw_factor`` no
-tilt-compensated heading has to be computed beforehand: the tilt comes from the pose being
-estimated, so the factor stays consistent as the attitude converges.
+The raw sensor-frame field m_S, corrected for the hard-iron offset h (sensor frame, uT) and
+rotated into W, h_W = R_W_B R_B_S (m_S - h), has horizontal azimuth alpha = atan2(h_W,y,
+h_W,x) (CCW from world +X). Magnetic north lies at azimuth psi0 in W, so the residual is
+wrap(alpha - psi0) (rad). No tilt-compensated heading has to be computed beforehand: the
+tilt comes from the pose being estimated, so the factor stays consistent as the attitude
+converges. Jacobians: d alpha / d h_W = (-h_W,y, h_W,x, 0) / rho^2 (rho^2 = h_W,x^2 + h_W,y^2);
+right perturbation R Exp(dw): d h_W = -R [m_B]x dw; d h_W / d h = -R R_B_S.
 """
 
 from __future__ import annotations
@@ -14,39 +16,50 @@ from functools import partial
 import gtsam
 import numpy as np
 
-from factors._math import wrap_angle
+from factors._math import skew, wrap_angle
 from factors.noise import RobustKernel, robustify, sigmas_noise
-from factors.orientation import mag_heading_error
 
 
-def mag_field_residual(R: np.ndarray, psi0: float, m_B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """r = wrap(azimuth(R m_B) - psi0) (1,), H_pose (1,6) on the Pose3 tangent [rot, trans], H_psi0 (1,1)."""
-    r_north_y, J_rot = mag_heading_error(R, m_B)
-    r = wrap_angle(r_north_y + np.pi / 2 - psi0)
+def mag_field_residual(
+    R: np.ndarray, psi0: float, m_S: np.ndarray, hard_iron: np.ndarray, R_B_S: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """r (1,), H_pose (1,6) on the Pose3 tangent [rot, trans], H_psi0 (1,1), H_hard_iron (1,3)."""
+    m_B = R_B_S @ (m_S - hard_iron)
+    h = R @ m_B
+    rho2 = max(h[0] ** 2 + h[1] ** 2, 1e-12)
+    d_alpha = np.array([[-h[1], h[0], 0.0]]) / rho2
+    r = wrap_angle(np.arctan2(h[1], h[0]) - psi0)
     H_pose = np.zeros((1, 6))
-    H_pose[:, :3] = J_rot
-    return np.array([r]), H_pose, -np.ones((1, 1))
+    H_pose[:, :3] = d_alpha @ (-R @ skew(m_B))
+    return np.array([r]), H_pose, -np.ones((1, 1)), d_alpha @ (-R @ R_B_S)
 
 
-def _error(pose_key: int, psi0_key: int, m_B: np.ndarray, _: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
-    r, H_pose, H_psi0 = mag_field_residual(values.atPose3(pose_key).rotation().matrix(), values.atDouble(psi0_key), m_B)
+def _error(keys: tuple[int, int, int], m_S: np.ndarray, R_B_S: np.ndarray, _: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+    pose_key, psi0_key, hard_iron_key = keys
+    r, H_pose, H_psi0, H_hi = mag_field_residual(
+        values.atPose3(pose_key).rotation().matrix(), values.atDouble(psi0_key), m_S, values.atVector(hard_iron_key), R_B_S
+    )
     if H is not None:
         H[0] = H_pose
         H[1] = H_psi0
+        H[2] = H_hi
     return r
 
 
 def mag_field_heading_factor(
     pose_key: int,
     psi0_key: int,
-    m_B: np.ndarray,
+    hard_iron_key: int,
+    m_S: np.ndarray,
+    R_B_S: np.ndarray,
     sigma: float,
     robust: RobustKernel = None,
     robust_k: float | None = None,
 ) -> gtsam.NonlinearFactor:
-    """CustomFactor on (X_W_B, psi0) from a body-frame field sample ``m_B`` (any unit); sigma in rad."""
-    m = np.asarray(m_B, dtype=np.float64).reshape(3)
+    """CustomFactor on (X_W_B, psi0, hard iron) from a raw sensor-frame sample ``m_S`` (uT); sigma in rad."""
+    m = np.asarray(m_S, dtype=np.float64).reshape(3)
     if not np.all(np.isfinite(m)) or np.linalg.norm(m) == 0.0:
         raise ValueError("magnetometer vector must be non-zero and finite")
     model = robustify(sigmas_noise(sigma, 1), robust, robust_k)
-    return gtsam.CustomFactor(model, [pose_key, psi0_key], partial(_error, pose_key, psi0_key, m))
+    keys = (pose_key, psi0_key, hard_iron_key)
+    return gtsam.CustomFactor(model, list(keys), partial(_error, keys, m, np.asarray(R_B_S, dtype=np.float64).copy()))

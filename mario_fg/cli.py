@@ -19,6 +19,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "mario_fg.commands.simulate",
     "mario_fg.commands.estimate",
     "mario_fg.commands.demo",
+    "mario_fg.commands.orient",
 )
 
 

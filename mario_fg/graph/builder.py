@@ -8,10 +8,10 @@ north psi0 (the world's yaw is fixed by the prior on X_0).
 Factors: ``CombinedImuFactor`` per IMU between keyframes, on measurements moved to the body
 origin first (``preprocess.lever_arm``: GTSAM's ``body_P_sensor`` omits the alpha x r term);
 barometric altitude (``factors.baro_pressure_factor``, mean pressure over the keyframe
-interval); magnetometer field heading (``factors.mag_field_heading_factor``, Cauchy
-kernel, gated on field norm and dip against the recording's median); zero velocity where
-a classical stillness detector fires (gyro norm and specific-force spread over the
-interval below thresholds); priors on the first state.
+interval); magnetometer field heading (``factors.mag_field.mag_field_heading_factor``)
+with a hard-iron offset state (prior ``hard_iron_sigma_ut``), Cauchy kernel, gross outliers
+gated on the raw field norm; optionally zero velocity where a classical stillness detector
+fires; priors on the first state.
 """
 
 from __future__ import annotations
@@ -29,9 +29,10 @@ from mario_fg.estimate.strapdown import NavState
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.graph.config import DEFAULT_IMU_NOISE, GraphConfig
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
-from mario_fg.preprocess.mag import dip_angle
+from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
 
 PSI0_KEY = gtsam.symbol("m", 0)
+HARD_IRON_KEY = gtsam.symbol("i", 0)
 GRAVITY = 9.81
 
 
@@ -40,10 +41,10 @@ def baro_bias_key(k: int) -> int:
     return gtsam.symbol("h", k)
 
 
-def imu_params(imu: ImuStream, config: GraphConfig) -> gtsam.PreintegrationCombinedParams:
-    """Preintegration parameters (body-origin measurements) from the stream's noise spec or defaults."""
+def imu_params(imu: ImuStream, scale: float, config: GraphConfig) -> gtsam.PreintegrationCombinedParams:
+    """Preintegration parameters (body-origin measurements): the stream's noise spec (or defaults) x ``scale``."""
     noise = imu.noise or DEFAULT_IMU_NOISE
-    s = config.imu_noise_scale
+    s = scale
     p = gtsam.PreintegrationCombinedParams.MakeSharedU(GRAVITY)
     p.setGyroscopeCovariance((s * noise.gyro_noise_density) ** 2 * np.eye(3))
     p.setAccelerometerCovariance((s * noise.accel_noise_density) ** 2 * np.eye(3))
@@ -75,10 +76,10 @@ class Preintegrated:
     params: gtsam.PreintegrationCombinedParams
 
 
-def preintegrate(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> Preintegrated:
+def preintegrate(imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig) -> Preintegrated:
     """Preintegrate ``imu`` (moved to the body origin) over each [kf_t[k], kf_t[k+1]), zero-bias linearisation."""
     imu = imu_at_body_origin(imu)
-    params = imu_params(imu, config)
+    params = imu_params(imu, scale, config)
     pims = []
     zero = gtsam.imuBias.ConstantBias()
     for k in range(len(kf_t) - 1):
@@ -91,14 +92,22 @@ def preintegrate(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> Prein
 
 
 def detect_stillness(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> np.ndarray:
-    """Boolean per keyframe interval: |gyro| and spread of |specific force| below thresholds."""
+    """Boolean per keyframe interval: the head is still around its end keyframe.
+
+    Over ``zupt_window_s`` centred on keyframe k + 1, the spread (norm of the per-axis
+    standard deviations) of the angular rate and of the specific force must both stay below
+    their thresholds. Spreads, not magnitudes, so that sensor biases do not matter.
+    """
+    half = 0.5 * config.zupt_window_s
+    lo = np.searchsorted(imu.t, kf_t[1:] - half)
+    hi = np.searchsorted(imu.t, kf_t[1:] + half)
     still = np.zeros(len(kf_t) - 1, dtype=bool)
-    norm_f = np.linalg.norm(imu.accel, axis=1)
-    norm_w = np.linalg.norm(imu.gyro, axis=1)
-    bounds = np.searchsorted(imu.t, kf_t)
-    for k in range(len(kf_t) - 1):
-        a, b = bounds[k], max(bounds[k + 1], bounds[k] + 1)
-        still[k] = norm_w[a:b].max() < config.zupt_gyro_max and norm_f[a:b].std() < config.zupt_accel_std_max
+    for k, (a, b) in enumerate(zip(lo, hi)):
+        if b - a < 3:
+            continue
+        gyro_spread = np.linalg.norm(imu.gyro[a:b].std(axis=0))
+        accel_spread = np.linalg.norm(imu.accel[a:b].std(axis=0))
+        still[k] = gyro_spread < config.zupt_gyro_std_max and accel_spread < config.zupt_accel_std_max
     return still
 
 
@@ -110,6 +119,7 @@ class ClassicalGraph:
     kf_t: np.ndarray
     imu1: Preintegrated
     imu2: Preintegrated | None
+    imu2_offset_s: float
     has_baro: bool
     has_mag: bool
     interval_factors: list[list[int]] = field(default_factory=list)
@@ -126,12 +136,15 @@ def keyframe_times(rec: Recording, hz: float) -> np.ndarray:
     return t[idx]
 
 
-def _mag_reference(rec: Recording) -> tuple[float, float]:
-    """Median field norm (uT) and dip (rad, with the accelerometer as 'up') of the recording."""
-    field_B = rec.mag.field @ rec.mag.T_B_S[:3, :3].T
-    acc_B = rec.imu.accel @ rec.imu.T_B_S[:3, :3].T
-    up = np.column_stack([np.interp(rec.mag.t, rec.imu.t, acc_B[:, k]) for k in range(3)])
-    return float(np.median(np.linalg.norm(field_B, axis=1))), float(np.median(dip_angle(field_B, up)))
+def _mag_gate(rec: Recording, config: GraphConfig) -> np.ndarray:
+    """Samples whose raw field norm is within ``mag_max_norm_dev_frac`` of the median.
+
+    Before the hard iron is known the norm varies with orientation by up to twice the offset,
+    so this gate only removes gross disturbances; the Cauchy kernel handles the rest.
+    """
+    norm = np.linalg.norm(rec.mag.field, axis=1)
+    ref = float(np.median(norm))
+    return np.abs(norm - ref) <= config.mag_max_norm_dev_frac * ref
 
 
 def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> ClassicalGraph:
@@ -142,11 +155,17 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> Classic
     use_baro = "baro" in config.sensors and rec.baro is not None
     use_mag = "mag" in config.sensors and rec.mag is not None
     g = gtsam.NonlinearFactorGraph()
+    offset = 0.0
+    imu2 = None
+    if use_imu2:
+        offset = estimate_time_offset(rec.imu, rec.imu2) if config.align_imu2_clock else 0.0
+        imu2 = preintegrate(shifted(rec.imu2, offset), kf_t, config.imu2_noise_scale, config)
     cg = ClassicalGraph(
         graph=g,
         kf_t=kf_t,
-        imu1=preintegrate(rec.imu, kf_t, config),
-        imu2=preintegrate(rec.imu2, kf_t, config) if use_imu2 else None,
+        imu1=preintegrate(rec.imu, kf_t, config.imu_noise_scale, config),
+        imu2=imu2,
+        imu2_offset_s=offset,
         has_baro=use_baro,
         has_mag=use_mag,
     )
@@ -196,19 +215,19 @@ def _add_baro(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> N
 
 
 def _add_mag(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> None:
-    field_B = rec.mag.field @ rec.mag.T_B_S[:3, :3].T
-    norm_ref, dip_ref = _mag_reference(rec)
-    acc_B = rec.imu.accel @ rec.imu.T_B_S[:3, :3].T
+    R_B_S = rec.mag.T_B_S[:3, :3]
+    keep = _mag_gate(rec, config)
+    add(
+        gtsam.PriorFactorVector(HARD_IRON_KEY, np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(3, config.hard_iron_sigma_ut)),
+        cg.keyframe_factors[0],
+    )
     for j, t in enumerate(rec.mag.t):
         k = int(np.argmin(np.abs(cg.kf_t - t)))
-        if abs(cg.kf_t[k] - t) > 0.5 / config.keyframe_hz:
-            continue
-        up = acc_B[min(int(np.searchsorted(rec.imu.t, t)), len(rec.imu.t) - 1)]
-        ok = factors.field_is_plausible(
-            field_B[j], up, norm_ref, dip_ref, config.mag_max_norm_dev_frac * norm_ref, config.mag_max_dip_dev_rad
-        )
-        if bool(ok):
-            add(mag_field_heading_factor(X(k), PSI0_KEY, field_B[j], config.mag_sigma_rad, config.mag_robust), cg.keyframe_factors[k])
+        if keep[j] and abs(cg.kf_t[k] - t) <= 0.5 / config.keyframe_hz:
+            factor = mag_field_heading_factor(
+                X(k), PSI0_KEY, HARD_IRON_KEY, rec.mag.field[j], R_B_S, config.mag_sigma_rad, config.mag_robust
+            )
+            add(factor, cg.keyframe_factors[k])
 
 
 def _window_mean(t: np.ndarray, x: np.ndarray, a: float, b: float) -> float:

@@ -21,7 +21,7 @@ from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.estimate.strapdown import NavState, initial_state
 from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
-from mario_fg.graph.builder import PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
+from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
 from mario_fg.graph.config import GraphConfig
 
 HOLD_SIGMA = 1e-4
@@ -35,6 +35,7 @@ class GraphSolution:
     accel_bias: np.ndarray
     gyro_bias: np.ndarray
     psi0: float | None
+    hard_iron: np.ndarray | None
     baro_bias: np.ndarray | None
     final_error: float
 
@@ -92,6 +93,7 @@ def _initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsa
     if cg.has_mag:
         m_W = rotation_from_wxyz(start.q).apply(rec.mag.T_B_S[:3, :3] @ rec.mag.field[0])
         values.insert(PSI0_KEY, float(np.arctan2(m_W[1], m_W[0])))
+        values.insert(HARD_IRON_KEY, np.zeros(3))
     return values
 
 
@@ -118,6 +120,7 @@ def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: boo
             sub.push_back(_hold(values, cg, k0))
         if cg.has_mag and k0 > 0:
             sub.add(gtsam.PriorFactorDouble(PSI0_KEY, values.atDouble(PSI0_KEY), gtsam.noiseModel.Isotropic.Sigma(1, 0.05)))
+            sub.add(gtsam.PriorFactorVector(HARD_IRON_KEY, values.atVector(HARD_IRON_KEY), gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
         chunk_values = _copy_keys(values, sub.keyVector())
         solved = _lm(sub, chunk_values, config.max_iterations)
         values.update(solved)
@@ -132,7 +135,7 @@ def _copy_keys(values: gtsam.Values, keys) -> gtsam.Values:
         letter = chr(gtsam.Symbol(key).chr())
         if letter == "x":
             out.insert(key, values.atPose3(key))
-        elif letter == "v":
+        elif letter in "vi":
             out.insert(key, values.atVector(key))
         elif letter in "bc":
             out.insert(key, values.atConstantBias(key))
@@ -153,6 +156,7 @@ def _solution(cg: ClassicalGraph, values: gtsam.Values) -> GraphSolution:
         accel_bias=np.array([b.accelerometer() for b in biases]),
         gyro_bias=np.array([b.gyroscope() for b in biases]),
         psi0=values.atDouble(PSI0_KEY) if cg.has_mag else None,
+        hard_iron=values.atVector(HARD_IRON_KEY) if cg.has_mag else None,
         baro_bias=np.array([values.atDouble(baro_bias_key(k)) for k in range(n)]) if cg.has_baro else None,
         final_error=float(cg.graph.error(values)),
     )

@@ -43,21 +43,26 @@ def test_magnetometer_finds_north_and_bounds_heading(noisy):
     assert mag["ate_h"] < base["ate_h"]
 
 
-def test_mag_field_jacobian_matches_numerical():
+def test_mag_field_jacobians_match_numerical():
     rng = np.random.default_rng(0)
     for _ in range(20):
         R = Rotation.from_euler("zxy", rng.uniform([-np.pi, -1.0, -0.8], [np.pi, 1.0, 0.8])).as_matrix()
+        R_BS = Rotation.random(random_state=int(rng.integers(1000))).as_matrix()
         m = rng.normal(0, 30, 3)
+        hi = rng.normal(0, 5, 3)
         psi0 = rng.uniform(-np.pi, np.pi)
-        r0, H, H_psi = mag_field_residual(R, psi0, m)
+        r0, H, H_psi, H_hi = mag_field_residual(R, psi0, m, hi, R_BS)
         num = np.zeros((1, 6))
+        num_hi = np.zeros((1, 3))
         for i in range(3):
             d = np.zeros(3)
             d[i] = 1e-6
-            rp = mag_field_residual(R @ gtsam.Rot3.Expmap(d).matrix(), psi0, m)[0]
-            rm = mag_field_residual(R @ gtsam.Rot3.Expmap(-d).matrix(), psi0, m)[0]
+            rp = mag_field_residual(R @ gtsam.Rot3.Expmap(d).matrix(), psi0, m, hi, R_BS)[0]
+            rm = mag_field_residual(R @ gtsam.Rot3.Expmap(-d).matrix(), psi0, m, hi, R_BS)[0]
             num[0, i] = (rp - rm)[0] / 2e-6
+            num_hi[0, i] = (mag_field_residual(R, psi0, m, hi + d, R_BS)[0] - mag_field_residual(R, psi0, m, hi - d, R_BS)[0])[0] / 2e-6
         np.testing.assert_allclose(H, num, atol=1e-6)
+        np.testing.assert_allclose(H_hi, num_hi, atol=1e-6)
         assert H_psi[0, 0] == -1.0
 
 

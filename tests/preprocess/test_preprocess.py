@@ -133,3 +133,17 @@ def test_device_to_cpf_moves_origin_by_the_extrinsic():
     np.testing.assert_allclose(
         rotation_from_wxyz(out.q).as_matrix(), (r * Rotation.from_matrix(T[:3, :3])).as_matrix(), atol=1e-12
     )
+
+
+def test_relative_imu_clock_offset_is_recovered():
+    from synthetic import kinematic_recording
+
+    from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
+
+    rec = kinematic_recording(20.0)
+    assert abs(estimate_time_offset(rec.imu, rec.imu2)) < 1e-6
+    for offset in (-0.0035, 0.002, 0.0071):
+        assert estimate_time_offset(rec.imu, shifted(rec.imu2, -offset)) == pytest.approx(offset, abs=1e-5)
+    # noise-dominated angular accelerations give no reliable peak: no correction
+    noisy = kinematic_recording(20.0, noise=True)
+    assert estimate_time_offset(noisy.imu, noisy.imu2) == 0.0
