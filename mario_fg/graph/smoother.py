@@ -1,10 +1,10 @@
 """Batch smoothing of the classical graph: chunk-wise initialisation, then one global solve.
 
-Initialising a whole recording by dead reckoning puts Levenberg-Marquardt far from the
+Initialising a whole recording by dead reckoning puts the optimiser far from the
 optimum (DESIGN.md: it converges to wrong minima). Instead the keyframes are initialised
 chunk by chunk (``chunk_s``): each chunk is predicted by IMU preintegration from the end of
 the previous one, then solved with the previous chunk's end state held by tight priors.
-The final Levenberg-Marquardt pass over all factors starts from these values.
+The final Gauss-Newton pass over all factors (``graph.solver``) starts from these values.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from mario_fg.estimate.strapdown import NavState, initial_state
 from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
 from mario_fg.graph.config import GraphConfig
+from mario_fg.graph.solver import gauss_newton
 
 HOLD_SIGMA = 1e-4
 
@@ -38,13 +39,6 @@ class GraphSolution:
     hard_iron: np.ndarray | None
     baro_bias: np.ndarray | None
     final_error: float
-
-
-def _lm(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_iterations: int) -> gtsam.Values:
-    params = gtsam.LevenbergMarquardtParams()
-    params.setMaxIterations(max_iterations)
-    params.setLinearSolverType("MULTIFRONTAL_QR")
-    return gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
 
 
 def _predict(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
@@ -122,9 +116,9 @@ def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: boo
             sub.add(gtsam.PriorFactorDouble(PSI0_KEY, values.atDouble(PSI0_KEY), gtsam.noiseModel.Isotropic.Sigma(1, 0.05)))
             sub.add(gtsam.PriorFactorVector(HARD_IRON_KEY, values.atVector(HARD_IRON_KEY), gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
         chunk_values = _copy_keys(values, sub.keyVector())
-        solved = _lm(sub, chunk_values, config.max_iterations)
+        solved = gauss_newton(sub, chunk_values, config.max_iterations)
         values.update(solved)
-    result = _lm(cg.graph, values, config.max_iterations)
+    result = gauss_newton(cg.graph, values, config.max_iterations)
     return _solution(cg, result)
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from gtsam.symbol_shorthand import B, R
 
 from factors.orientation import mag_heading_factor
+from mario_fg.graph.solver import gauss_newton
 from mario_fg.orient.config import OrientConfig
 
 GAUGE_SIGMA = 10.0
@@ -94,16 +95,6 @@ def build_graph(
     return g
 
 
-def _gauss_newton_step(
-    graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, ordering: gtsam.Ordering
-) -> gtsam.VectorValues:
-    lin = graph.linearize(values)
-    try:
-        return lin.optimize(ordering)
-    except RuntimeError:
-        return lin.optimize(ordering, gtsam.EliminateQR)
-
-
 def solve(
     graph: gtsam.NonlinearFactorGraph,
     R_init: np.ndarray,
@@ -114,27 +105,13 @@ def solve(
     """Batch Gauss–Newton with step halving from the initial keyframe rotations (n,3,3) and
     bias (3,); returns both refined.
 
-    A hand loop in the calling thread: gtsam's optimisers call the Python factors from worker
-    threads, which was ~25x slower here. Cholesky, with QR when Cholesky fails.
+    Uses :func:`mario_fg.graph.solver.gauss_newton` (a hand loop in the calling thread:
+    gtsam's optimisers call the Python factors from worker threads, ~25x slower here).
     """
     values = gtsam.Values()
     for k, Rk in enumerate(R_init):
         values.insert(R(k), gtsam.Rot3(Rk))
     values.insert(B(0), np.asarray(bias_init, dtype=np.float64))
-    ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
-    err = graph.error(values)
-    for _ in range(max_iterations):
-        delta = _gauss_newton_step(graph, values, ordering)
-        for _ in range(10):
-            trial = values.retract(delta)
-            trial_err = graph.error(trial)
-            if trial_err <= err:
-                break
-            delta = delta.scale(0.5)
-        else:
-            break
-        values, decrease, err = trial, err - trial_err, trial_err
-        if decrease <= rel_tol * max(err, 1e-12):
-            break
+    values = gauss_newton(graph, values, max_iterations, rel_tol)
     Rs = np.stack([values.atRot3(R(k)).matrix() for k in range(len(R_init))])
     return Rs, np.asarray(values.atVector(B(0)), dtype=np.float64)
