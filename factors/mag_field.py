@@ -6,17 +6,19 @@ h_W,x) (CCW from world +X). Magnetic north lies at azimuth psi0 in W, so the res
 wrap(alpha - psi0) (rad). No tilt-compensated heading has to be computed beforehand: the
 tilt comes from the pose being estimated, so the factor stays consistent as the attitude
 converges. Jacobians: d alpha / d h_W = (-h_W,y, h_W,x, 0) / rho^2 (rho^2 = h_W,x^2 + h_W,y^2);
-right perturbation R Exp(dw): d h_W = -R [m_B]x dw; d h_W / d h = -R R_B_S.
+right perturbation R Exp(dw): d h_W = -R [m_B]x dw, so d alpha / d w = g^T (-R [m_B]x) =
+m_B x (R^T g) with g = d alpha / d h_W; d h_W / d h = -R R_B_S.
 """
 
 from __future__ import annotations
 
+import math
 from functools import partial
 
 import gtsam
 import numpy as np
 
-from factors._math import skew, wrap_angle
+from factors._math import wrap_angle
 from factors.noise import RobustKernel, robustify, sigmas_noise
 
 
@@ -26,12 +28,13 @@ def mag_field_residual(
     """r (1,), H_pose (1,6) on the Pose3 tangent [rot, trans], H_psi0 (1,1), H_hard_iron (1,3)."""
     m_B = R_B_S @ (m_S - hard_iron)
     h = R @ m_B
-    rho2 = max(h[0] ** 2 + h[1] ** 2, 1e-12)
-    d_alpha = np.array([[-h[1], h[0], 0.0]]) / rho2
-    r = wrap_angle(np.arctan2(h[1], h[0]) - psi0)
+    rho2 = max(h[0] * h[0] + h[1] * h[1], 1e-12)
+    g = np.array([-h[1], h[0], 0.0]) / rho2
+    gR = g @ R
     H_pose = np.zeros((1, 6))
-    H_pose[:, :3] = d_alpha @ (-R @ skew(m_B))
-    return np.array([r]), H_pose, -np.ones((1, 1)), d_alpha @ (-R @ R_B_S)
+    H_pose[0, :3] = np.cross(m_B, gR)
+    r = wrap_angle(math.atan2(h[1], h[0]) - psi0)
+    return np.array([r]), H_pose, -np.ones((1, 1)), -(gR @ R_B_S)[None, :]
 
 
 def _error(keys: tuple[int, int, int], m_S: np.ndarray, R_B_S: np.ndarray, _: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:

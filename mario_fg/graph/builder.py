@@ -61,8 +61,10 @@ def interval_measurements(t: np.ndarray, x: np.ndarray, t_a: float, t_b: float) 
     ``x`` at its midpoint (for whole sample intervals: the mean of the two end samples), a
     second-order rule that removes the O(dt) bias of holding the first sample.
     """
-    inner = t[(t > t_a) & (t < t_b)]
-    cuts = np.concatenate([[t_a], inner, [t_b]])
+    lo, hi = np.searchsorted(t, t_a, side="right"), np.searchsorted(t, t_b, side="left")
+    cuts = np.concatenate([[t_a], t[lo:hi], [t_b]])
+    first, last = max(lo - 1, 0), min(hi + 1, len(t))
+    t, x = t[first:last], x[first:last]
     mid = 0.5 * (cuts[:-1] + cuts[1:])
     values = np.column_stack([np.interp(mid, t, x[:, k]) for k in range(x.shape[1])])
     return values, np.diff(cuts)
@@ -82,9 +84,10 @@ def preintegrate(imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphCo
     params = imu_params(imu, scale, config)
     pims = []
     zero = gtsam.imuBias.ConstantBias()
+    samples = np.hstack([imu.accel, imu.gyro])
     for k in range(len(kf_t) - 1):
         pim = gtsam.PreintegratedCombinedMeasurements(params, zero)
-        meas, dt = interval_measurements(imu.t, np.hstack([imu.accel, imu.gyro]), kf_t[k], kf_t[k + 1])
+        meas, dt = interval_measurements(imu.t, samples, kf_t[k], kf_t[k + 1])
         for m, d in zip(meas, dt):
             pim.integrateMeasurement(m[:3], m[3:], float(d))
         pims.append(pim)
