@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from mario_fg.data.h5format import load_recording
+from mario_fg.data.load import load_any
 from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import Trajectory, write_trajectory
 from mario_fg.errors import InputError
@@ -27,7 +27,18 @@ def decimate(traj: Trajectory, rate_hz: float) -> Trajectory:
 
 
 def estimate(rec: Recording, method: str, sensors: str = "all", keyframe_hz: float = 10.0, progress: bool = False) -> Trajectory:
-    """Run one estimator on ``rec``: ``strapdown`` (200 Hz output) or ``classical`` (keyframes)."""
+    """Run one estimator on ``rec``: ``strapdown`` (200 Hz output) or ``classical`` (keyframes).
+
+    :class:`InputError` when the recording is too short for the method: strapdown needs two
+    IMU samples, the graph at least one keyframe interval (two keyframes).
+    """
+    if len(rec.imu.t) < 2:
+        raise InputError(f"recording has {len(rec.imu.t)} primary IMU sample(s); {method} needs at least 2")
+    if method == "classical" and rec.duration < 1.0 / keyframe_hz:
+        raise InputError(
+            f"recording lasts {rec.duration:.3f} s, too short for the classical graph at {keyframe_hz:g} Hz keyframes "
+            f"(needs at least {1.0 / keyframe_hz:.3f} s: two keyframes)"
+        )
     if method == "strapdown":
         return decimate(strapdown(rec), STRAPDOWN_OUTPUT_HZ)
     if method == "classical":
@@ -37,7 +48,7 @@ def estimate(rec: Recording, method: str, sensors: str = "all", keyframe_hz: flo
 
 
 def run(args: argparse.Namespace) -> int:
-    rec = load_recording(args.recording)
+    rec = load_any(args.recording)
     if not 0 < args.keyframe_hz <= rec.imu.rate_hz:
         raise InputError(f"--keyframe-hz {args.keyframe_hz:g} must be in (0, {rec.imu.rate_hz:.0f}] (the primary IMU rate)")
     t0 = time.perf_counter()
@@ -51,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("estimate", help="estimate the head trajectory of a recording")
-    p.add_argument("recording", help="recording file (.h5)")
+    p.add_argument("recording", help="recording: .h5, Aria .vrs, Aria/Nymeria/AEA sequence folder or TLIO folder")
     p.add_argument("--method", choices=METHODS, default="classical", help="estimator (default: classical)")
     p.add_argument("--sensors", choices=tuple(SENSOR_SETS), default="all", help="analytic factors besides the primary IMU (default: all)")
     p.add_argument("--smoother", choices=("batch",), default="batch", help="smoother for graph methods (default: batch)")

@@ -8,19 +8,18 @@ import math
 from pathlib import Path
 
 from mario_fg.atomic import write_text_atomic
-from mario_fg.data.h5format import load_recording
+from mario_fg.data.load import RECORDING_SUFFIXES, VRS_SUFFIX, load_any
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, read_trajectory
 from mario_fg.errors import InputError
 from mario_fg.eval.alignment import ALIGN_MODES
 from mario_fg.eval.metrics import Evaluation, evaluate_trajectories
 
-RECORDING_SUFFIXES = (".h5", ".hdf5")
-
 
 def load_trajectory(path: str) -> Trajectory:
-    """A TUM or CSV trajectory file, or the ground truth of a recording file."""
-    if Path(path).suffix.lower() in RECORDING_SUFFIXES:
-        rec = load_recording(path)
+    """A TUM or CSV trajectory file, or the ground truth of a recording (file or folder, see :func:`load_any`)."""
+    p = Path(path)
+    if p.is_dir() or p.suffix.lower() in (*RECORDING_SUFFIXES, VRS_SUFFIX):
+        rec = load_any(path)
         if rec.ground_truth is None:
             raise InputError(f"{path}: recording has no ground truth trajectory")
         return ground_truth_trajectory(rec.ground_truth)
@@ -61,8 +60,8 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="ATE (H/V), RTE-1s/5s and drift of an estimate against ground truth")
-    p.add_argument("--est", required=True, help="estimated trajectory: TUM (.tum/.txt), CSV, or recording (.h5)")
-    p.add_argument("--gt", required=True, help="ground truth: TUM, CSV, or a recording with ground truth (.h5)")
+    p.add_argument("--est", required=True, help="estimated trajectory: TUM (.tum/.txt), CSV, or a recording with ground truth")
+    p.add_argument("--gt", required=True, help="ground truth: TUM, CSV, or a recording with ground truth (.h5, .vrs with MPS, sequence or TLIO folder)")
     p.add_argument("--align", choices=ALIGN_MODES, default="none", help="alignment before the metrics (default: none)")
     p.add_argument("--json", metavar="OUT", help="also write the metrics to this JSON file")
     p.set_defaults(func=run)

@@ -1,4 +1,4 @@
-"""``mario-fg info FILE``: streams, rates, duration and calibration of a recording."""
+"""``mario-fg info FILE``: streams, rates, duration and calibration of a recording (any format of :func:`load_any`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import json
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mario_fg.data import Recording, load_recording
+from mario_fg.data import Recording
+from mario_fg.data.load import load_any
 
 
 def summary(rec: Recording) -> dict:
@@ -65,13 +66,13 @@ def format_summary(info: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    info = summary(load_recording(args.file))
+    info = summary(load_any(args.file))
     print(json.dumps(info, indent=2) if args.json else format_summary(info))
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("info", help="summarise a recording: streams, rates, duration, calibration")
-    p.add_argument("file", help="recording file (.h5)")
+    p.add_argument("file", help="recording: .h5, Aria .vrs, Aria/Nymeria/AEA sequence folder or TLIO folder")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)

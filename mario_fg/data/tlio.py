@@ -7,6 +7,10 @@ names the columns): ``ts_us(1)``, ``gyr_compensated_rotated_in_World(3)`` rad/s,
 Here "Device" is the primary IMU's sensor frame S (so rotating its measurements into W
 and integrating reproduces ``pos``); samples are resampled to a uniform rate (default
 200 Hz). ``calibration.json`` holds the IMU extrinsic and the biases that were removed.
+
+A TLIO *dataset* is a root folder with one such folder per sequence id and the split lists
+``train_list.txt``, ``val_list.txt``, ``test_list.txt`` (one id a line; ``all_ids.txt`` lists
+every id), as the TLIO code reads them.
 """
 
 from __future__ import annotations
@@ -21,9 +25,9 @@ from scipy.interpolate import interp1d
 from scipy.spatial.transform import Rotation, Slerp
 
 from mario_fg.atomic import atomic_path, write_text_atomic
-from mario_fg.data.recording import Recording
+from mario_fg.data.recording import GroundTruth, ImuStream, Recording
 from mario_fg.errors import InputError
-from mario_fg.geometry import rotation_from_wxyz
+from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 
 TLIO_COLUMNS: tuple[tuple[str, int], ...] = (
     ("ts_us", 1),
@@ -37,10 +41,10 @@ TLIO_COLUMNS: tuple[tuple[str, int], ...] = (
 
 @dataclass
 class TlioSequence:
-    """A TLIO sequence in memory: ``t`` (N,) s, gyro/accel (N,3) in W, ``q_xyzw`` (N,4) of
-    S in W, ``p``/``v`` (N,3) in W, and the calibration dictionary."""
+    """A TLIO sequence in memory: ``ts_us`` (N,) µs as stored (``t`` in s), gyro/accel (N,3)
+    in W, ``q_xyzw`` (N,4) of S in W, ``p``/``v`` (N,3) in W, and the calibration dictionary."""
 
-    t: np.ndarray
+    ts_us: np.ndarray
     gyro_w: np.ndarray
     accel_w: np.ndarray
     q_xyzw: np.ndarray
@@ -48,9 +52,14 @@ class TlioSequence:
     v: np.ndarray
     calibration: dict
 
+    @property
+    def t(self) -> np.ndarray:
+        """Timestamps in s (same clock as ``ts_us``)."""
+        return self.ts_us * 1e-6
 
-def export_tlio(rec: Recording, folder: str | os.PathLike, rate_hz: float = 200.0) -> Path:
-    """Write ``rec`` (primary IMU + ground truth) as a TLIO sequence folder; returns it.
+
+def tlio_sequence(rec: Recording, rate_hz: float = 200.0) -> TlioSequence:
+    """The TLIO view of ``rec`` (primary IMU + ground truth) on a uniform ``rate_hz`` grid.
 
     Biases are compensated with the simulator's known turn-on biases when the metadata has
     them (``sensor_errors``), otherwise left in.
@@ -76,21 +85,6 @@ def export_tlio(rec: Recording, folder: str | os.PathLike, rate_hz: float = 200.
     omega_b = gyro @ R_B_S.T
     p_s = p_b + rot_b.apply(r)
     v_s = v_b + rot_b.apply(np.cross(omega_b, r))
-    data = np.column_stack([t * 1e6, R_W_S.apply(gyro), R_W_S.apply(accel), R_W_S.as_quat(), p_s, v_s])
-    out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out / "imu0_resampled.npy") as tmp:
-        with open(tmp, "wb") as f:
-            np.save(f, data)
-    description = {
-        "columns_name(width)": [f"{name}({width})" for name, width in TLIO_COLUMNS],
-        "num_rows": int(len(t)),
-        "approximate_frequency_hz": rate_hz,
-        "t_start_us": float(t[0] * 1e6),
-        "t_end_us": float(t[-1] * 1e6),
-        "device_frame": f"IMU sensor frame of {imu.name}",
-    }
-    write_text_atomic(out / "imu0_resampled_description.json", json.dumps(description, indent=2))
     calib = {
         "imu": imu.name,
         "T_B_Device": imu.T_B_S.tolist(),
@@ -98,8 +92,46 @@ def export_tlio(rec: Recording, folder: str | os.PathLike, rate_hz: float = 200.
         "Accelerometer": {"Bias": {"Offset": b_a.tolist()}},
         "Gyroscope": {"Bias": {"Offset": b_g.tolist()}},
     }
-    write_text_atomic(out / "calibration.json", json.dumps(calib, indent=2))
+    return TlioSequence(
+        ts_us=rec.start_ns * 1e-3 + t * 1e6,
+        gyro_w=R_W_S.apply(gyro),
+        accel_w=R_W_S.apply(accel),
+        q_xyzw=R_W_S.as_quat(),
+        p=p_s,
+        v=v_s,
+        calibration=calib,
+    )
+
+
+def write_tlio(seq: TlioSequence, folder: str | os.PathLike, device_frame: str = "IMU sensor frame") -> Path:
+    """Write ``seq`` as a TLIO sequence folder (``imu0_resampled.npy`` + JSON files); returns it.
+
+    Every column is written as given (float64), so :func:`load_tlio` gives back the same
+    arrays bit for bit.
+    """
+    data = np.column_stack([seq.ts_us, seq.gyro_w, seq.accel_w, seq.q_xyzw, seq.p, seq.v])
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / "imu0_resampled.npy") as tmp:
+        with open(tmp, "wb") as f:
+            np.save(f, data)
+    rate = float(1.0 / np.median(np.diff(seq.t))) if len(seq.t) > 1 else 0.0
+    description = {
+        "columns_name(width)": [f"{name}({width})" for name, width in TLIO_COLUMNS],
+        "num_rows": int(len(seq.t)),
+        "approximate_frequency_hz": round(rate, 6),
+        "t_start_us": float(data[0, 0]) if len(data) else 0.0,
+        "t_end_us": float(data[-1, 0]) if len(data) else 0.0,
+        "device_frame": device_frame,
+    }
+    write_text_atomic(out / "imu0_resampled_description.json", json.dumps(description, indent=2))
+    write_text_atomic(out / "calibration.json", json.dumps(seq.calibration, indent=2))
     return out
+
+
+def export_tlio(rec: Recording, folder: str | os.PathLike, rate_hz: float = 200.0) -> Path:
+    """Write ``rec`` (primary IMU + ground truth) as a TLIO sequence folder; returns it."""
+    return write_tlio(tlio_sequence(rec, rate_hz), folder, device_frame=f"IMU sensor frame of {rec.imu.name}")
 
 
 def load_tlio(folder: str | os.PathLike) -> TlioSequence:
@@ -110,12 +142,103 @@ def load_tlio(folder: str | os.PathLike) -> TlioSequence:
         raise InputError(f"{npy}: file not found")
     try:
         a = np.load(npy)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{npy}: not a readable .npy file ({exc})") from exc
+    except (OSError, ValueError, EOFError) as exc:
+        raise InputError(f"{npy}: not a readable .npy file ({exc})") from None
     if a.ndim != 2 or a.shape[1] != 17:
         raise InputError(f"{npy}: expected an (N, 17) array, got {a.shape}")
+    if len(a) < 2 or not np.all(np.diff(a[:, 0]) > 0):
+        raise InputError(f"{npy}: ts_us must hold at least 2 strictly increasing timestamps")
     calib_path = d / "calibration.json"
-    calib = json.loads(calib_path.read_text()) if calib_path.is_file() else {}
+    calib = {}
+    if calib_path.is_file():
+        try:
+            calib = json.loads(calib_path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise InputError(f"{calib_path}: not valid JSON ({exc.__class__.__name__})") from None
     return TlioSequence(
-        t=a[:, 0] * 1e-6, gyro_w=a[:, 1:4], accel_w=a[:, 4:7], q_xyzw=a[:, 7:11], p=a[:, 11:14], v=a[:, 14:17], calibration=calib
+        ts_us=a[:, 0],
+        gyro_w=a[:, 1:4],
+        accel_w=a[:, 4:7],
+        q_xyzw=a[:, 7:11],
+        p=a[:, 11:14],
+        v=a[:, 14:17],
+        calibration=calib,
     )
+
+
+def recording_from_tlio(seq: TlioSequence, name: str = "imu0") -> Recording:
+    """A :class:`Recording` from a TLIO sequence: the IMU back in its sensor frame S, ground truth of B.
+
+    T_B_S is ``calibration["T_B_Device"]`` when present (files written here), else the
+    identity (body = TLIO device frame). Measurements are rotated back with the ground-truth
+    R_W_S (TLIO stores them rotated into W); B pose: T_W_B = T_W_S T_B_S⁻¹,
+    v_B = v_S − R_W_B (ω_B × t_B_S).
+    """
+    T_B_S = np.asarray(seq.calibration.get("T_B_Device", np.eye(4)), dtype=np.float64)
+    if T_B_S.shape != (4, 4):
+        raise InputError(f"TLIO calibration: T_B_Device has shape {T_B_S.shape}, expected (4, 4)")
+    start_ns = int(np.rint(seq.ts_us[0] * 1e3))
+    t = (seq.ts_us - seq.ts_us[0]) * 1e-6
+    r_ws = Rotation.from_quat(seq.q_xyzw)
+    gyro = r_ws.inv().apply(seq.gyro_w)
+    accel = r_ws.inv().apply(seq.accel_w)
+    R_B_S, r = T_B_S[:3, :3], T_B_S[:3, 3]
+    r_wb = r_ws * Rotation.from_matrix(R_B_S).inv()
+    p_b = seq.p - r_wb.apply(r)
+    v_b = seq.v - r_wb.apply(np.cross(gyro @ R_B_S.T, r))
+    imu = ImuStream(name=str(seq.calibration.get("imu", name)), t=t, gyro=gyro, accel=accel, T_B_S=T_B_S)
+    gt = GroundTruth(t=t.copy(), p=p_b, q=wxyz_from_rotation(r_wb), v=v_b)
+    return Recording(
+        imu=imu, ground_truth=gt, start_ns=start_ns, metadata={"source": "tlio", "calibration": seq.calibration}
+    )
+
+
+SPLITS: tuple[str, ...] = ("train", "val", "test")
+"""The TLIO dataset's split lists: ``<split>_list.txt`` in the dataset root, one sequence id a line."""
+
+
+def split_list_path(root: str | os.PathLike, split: str) -> Path:
+    """Path of the ``split`` list file of the dataset at ``root``."""
+    return Path(root) / f"{split}_list.txt"
+
+
+def read_split(root: str | os.PathLike, split: str) -> list[str]:
+    """Sequence ids of one split (blank lines and ``#`` comments skipped); each must have a folder."""
+    path = split_list_path(root, split)
+    if not path.is_file():
+        raise InputError(f"{path}: file not found (TLIO split list '{split}')")
+    ids = [line.strip() for line in path.read_text(encoding="utf-8").splitlines()]
+    ids = [i for i in ids if i and not i.startswith("#")]
+    missing = [i for i in ids if not (Path(root) / i / "imu0_resampled.npy").is_file()]
+    if missing:
+        raise InputError(f"{path}: {len(missing)} listed sequences have no imu0_resampled.npy (first: {missing[0]})")
+    return ids
+
+
+def write_splits(root: str | os.PathLike, splits: dict[str, list[str]]) -> None:
+    """Write ``<split>_list.txt`` for each split (atomically), plus ``all_ids.txt``."""
+    unknown = set(splits) - set(SPLITS)
+    if unknown:
+        raise ValueError(f"unknown splits {sorted(unknown)}; TLIO uses {SPLITS}")
+    for split, ids in splits.items():
+        write_text_atomic(split_list_path(root, split), "".join(f"{i}\n" for i in ids))
+    all_ids = sorted({i for ids in splits.values() for i in ids})
+    write_text_atomic(Path(root) / "all_ids.txt", "".join(f"{i}\n" for i in all_ids))
+
+
+def export_tlio_dataset(
+    recordings: dict[str, Recording], root: str | os.PathLike, splits: dict[str, list[str]], rate_hz: float = 200.0
+) -> Path:
+    """Write every recording as ``root/<id>/`` and the split lists; ids in ``splits`` must be exported."""
+    listed = {i for ids in splits.values() for i in ids}
+    if not listed <= set(recordings):
+        raise ValueError(f"split lists name sequences that are not exported: {sorted(listed - set(recordings))[:3]}")
+    for seq_id, rec in recordings.items():
+        export_tlio(rec, Path(root) / seq_id, rate_hz)
+    write_splits(root, splits)
+    return Path(root)
+
+
+def is_tlio_folder(path: str | os.PathLike) -> bool:
+    """True for a TLIO sequence folder (it holds ``imu0_resampled.npy``)."""
+    return (Path(path) / "imu0_resampled.npy").is_file()

@@ -126,3 +126,45 @@ def test_missing_and_corrupt_files(tmp_path, recording):
     (tmp_path / "text.h5").write_text("hello")
     with pytest.raises(InputError, match="not a readable HDF5 file"):
         load_recording(tmp_path / "text.h5")
+
+
+def _in_memory_cases():
+    def empty_times(r):
+        r.imu.t, r.imu.gyro, r.imu.accel = r.imu.t[:0], r.imu.gyro[:0], r.imu.accel[:0]
+
+    def nan_time(r):
+        r.baro.t = r.baro.t.copy()
+        r.baro.t[3] = np.nan
+
+    def bad_last_row(r):
+        r.imu2.T_B_S = r.imu2.T_B_S.copy()
+        r.imu2.T_B_S[3, 0] = 1.0
+
+    def bad_shape_extrinsic(r):
+        r.mag.T_B_S = np.eye(3)
+
+    def nan_velocity(r):
+        r.ground_truth.v = r.ground_truth.v.copy()
+        r.ground_truth.v[10, 2] = np.inf
+
+    def nan_imu_temperature(r):
+        r.imu.temperature = r.imu.temperature.copy()
+        r.imu.temperature[5] = np.nan
+
+    return [
+        (empty_times, "timestamps must be a non-empty 1-D array"),
+        (nan_time, "timestamps contain NaN or Inf"),
+        (bad_last_row, "T_B_S last row must be [0 0 0 1]"),
+        (bad_shape_extrinsic, "T_B_S must be a finite 4x4 matrix"),
+        (nan_velocity, "'v' has 1 non-finite samples, first at sample 10"),
+        (nan_imu_temperature, "'temperature' has 1 non-finite samples"),
+    ]
+
+
+@pytest.mark.parametrize(("edit", "message"), _in_memory_cases())
+def test_in_memory_validation_errors(edit, message):
+    rec = make_recording()
+    edit(rec)
+    with pytest.raises(InputError) as info:
+        rec.validate("mem")
+    assert message in str(info.value) and str(info.value).startswith("mem: stream '")

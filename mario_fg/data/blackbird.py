@@ -1,0 +1,88 @@
+"""Blackbird quadrotor sequences (real IMU, Vicon ground truth) as :class:`Recording`.
+
+One folder per sequence (the shared ``blackbird/train`` and ``blackbird/val``):
+
+* ``data.hdf5``: ``ts`` (N,) s (Unix time), ``accel_calib`` / ``gyro_calib`` (N,3) m/s² and
+  rad/s in the IMU frame (``*_raw`` before calibration, ``accel_bias`` / ``gyro_bias`` removed;
+  zero in the shared files), 100 Hz;
+* ``stamped_groundtruth_imu.txt``: ``ts x y z qx qy qz qw vx vy vz``: pose of the IMU in the
+  Vicon world (Z up, gravity −Z: checked in ``scripts/blackbird_check.py``) and its velocity
+  in that world, on the same 100 Hz stamps.
+
+The body frame B is the IMU frame here (T_B_S = identity): a quadrotor has no CPF.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from mario_fg.data.recording import GroundTruth, ImuStream, Recording
+from mario_fg.errors import InputError
+
+IMU_FILE = "data.hdf5"
+GROUND_TRUTH_FILE = "stamped_groundtruth_imu.txt"
+IMU_NAME = "blackbird-imu"
+
+
+def _stamp_ns(text: str) -> int:
+    """Integer nanoseconds of a decimal seconds string, without float rounding."""
+    whole, _, frac = text.strip().partition(".")
+    return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
+
+
+def _read_ground_truth(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    stamps, rows = [], []
+    for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        fields = s.split()
+        if len(fields) != 11:
+            raise InputError(f"{path}: line {lineno}: {len(fields)} columns, expected 11 (ts x y z qx qy qz qw vx vy vz)")
+        try:
+            stamps.append(_stamp_ns(fields[0]))
+            rows.append([float(x) for x in fields[1:]])
+        except ValueError:
+            raise InputError(f"{path}: line {lineno}: not a number in {s[:60]!r}") from None
+    if len(rows) < 2:
+        raise InputError(f"{path}: only {len(rows)} poses")
+    return np.array(stamps, dtype=np.int64), np.array(rows, dtype=np.float64)
+
+
+def _read_imu(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    try:
+        with h5py.File(path, "r") as f:
+            missing = [k for k in ("ts", "accel_calib", "gyro_calib") if k not in f]
+            if missing:
+                raise InputError(f"{path}: missing datasets {', '.join(missing)}")
+            return f["ts"][()], f["gyro_calib"][()], f["accel_calib"][()]
+    except OSError as exc:
+        raise InputError(f"{path}: not a readable HDF5 file ({exc})") from None
+
+
+def load_blackbird(folder: str | os.PathLike, validate: bool = True) -> Recording:
+    """Read one Blackbird sequence folder; one-line :class:`InputError` on missing or malformed files."""
+    d = Path(folder)
+    ts, gyro, accel = _read_imu(d / IMU_FILE)
+    gt_ns, gt = _read_ground_truth(d / GROUND_TRUTH_FILE)
+    start_ns = int(gt_ns[0])
+    whole = np.floor(ts[0])
+    imu_ns = np.rint((ts - whole) * 1e9).astype(np.int64) + int(whole) * 1_000_000_000
+    q_xyzw = gt[:, 3:7] / np.linalg.norm(gt[:, 3:7], axis=1, keepdims=True)
+    rec = Recording(
+        imu=ImuStream(name=IMU_NAME, t=(imu_ns - start_ns) * 1e-9, gyro=gyro, accel=accel),
+        ground_truth=GroundTruth(t=(gt_ns - start_ns) * 1e-9, p=gt[:, :3], q=q_xyzw[:, [3, 0, 1, 2]], v=gt[:, 7:10]),
+        start_ns=start_ns,
+        metadata={"source": f"blackbird ({d})", "body_frame": "IMU frame (T_B_S = identity)"},
+    )
+    if validate:
+        rec.validate(str(d))
+    return rec

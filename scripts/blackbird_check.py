@@ -1,0 +1,175 @@
+"""Blackbird preintegration check: short-horizon prediction of GTSAM IMU preintegration on a real
+quadrotor IMU against Vicon.
+
+    python scripts/blackbird_check.py [--out results/blackbird]
+
+For every start sample s (every ``--stride`` s) and horizon H: take the Vicon state at s (pose
+and velocity of the IMU in the Z-up Vicon world), preintegrate the IMU over [s, s + H) with the
+project's preintegration (``mario_fg.graph.builder.preintegrate``: midpoint rule, CombinedImu
+parameters), predict the state at s + H and compare with Vicon there. Bias: zero (the shared
+files' ``*_bias`` are zero: the data are uncompensated) or a constant bias fitted on ``train/``
+from Vicon kinematics and applied to both splits. Baseline: constant velocity, constant attitude.
+Writes ``OUT.md`` and ``OUT.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import gtsam
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mario_fg.atomic import write_text_atomic
+from mario_fg.data.blackbird import load_blackbird
+from mario_fg.data.recording import Recording
+from mario_fg.geometry import GRAVITY_W, rotation_from_wxyz
+from mario_fg.graph.builder import preintegrate
+from mario_fg.graph.config import GraphConfig
+from mario_fg.paths import data_root
+
+HORIZONS_S = (0.5, 1.0, 2.0)
+SPLITS = ("train", "val")
+
+
+def fit_constant_bias(rec: Recording) -> tuple[np.ndarray, np.ndarray]:
+    """Constant (accel, gyro) bias in the IMU frame: mean of measured minus Vicon-kinematic values.
+
+    Gyro: ω = Log(R_k^T R_{k+1}) / dt against the interval's mean gyro sample; accel: f = R^T (a − g)
+    with a the central difference of the Vicon velocity.
+    """
+    gt, imu = rec.ground_truth, rec.imu
+    r = rotation_from_wxyz(gt.q)
+    dt = np.diff(gt.t)
+    w_vicon = (r[:-1].inv() * r[1:]).as_rotvec() / dt[:, None]
+    w_meas = 0.5 * (imu.gyro[1:] + imu.gyro[:-1])
+    a = np.gradient(gt.v, gt.t, axis=0)
+    f_vicon = r.inv().apply(a - GRAVITY_W)
+    return np.mean(imu.accel - f_vicon, axis=0), np.mean(w_meas - w_vicon, axis=0)
+
+
+def prediction_errors(rec: Recording, horizon_s: float, stride_s: float, bias: gtsam.imuBias.ConstantBias) -> dict:
+    """Position (m), velocity (m/s) and rotation (deg) errors of preintegrated predictions, and the baseline's."""
+    gt, t = rec.ground_truth, rec.imu.t
+    n = int(round(horizon_s / np.median(np.diff(t))))
+    step = max(int(round(stride_s / np.median(np.diff(t)))), 1)
+    config = GraphConfig()
+    rows = []
+    for i in range(0, len(t) - n, step):
+        j = i + n
+        pim = preintegrate(rec.imu, np.array([t[i], t[j]]), 1.0, config).pims[0]
+        R_i = gtsam.Rot3(rotation_from_wxyz(gt.q[i]).as_matrix())
+        state = gtsam.NavState(R_i, gt.p[i], gt.v[i])
+        pred = pim.predict(state, bias)
+        R_true = rotation_from_wxyz(gt.q[j])
+        rot_err = Rotation.from_matrix(pred.attitude().matrix()) * R_true.inv()
+        cv_p = gt.p[i] + gt.v[i] * (t[j] - t[i])
+        rows.append(
+            (
+                np.linalg.norm(pred.position() - gt.p[j]),
+                np.linalg.norm(pred.velocity() - gt.v[j]),
+                np.degrees(rot_err.magnitude()),
+                np.linalg.norm(cv_p - gt.p[j]),
+                np.degrees((rotation_from_wxyz(gt.q[i]) * R_true.inv()).magnitude()),
+            )
+        )
+    a = np.array(rows)
+
+    def stats(x: np.ndarray) -> dict:
+        return {"mean": float(np.mean(x)), "median": float(np.median(x)), "p95": float(np.percentile(x, 95))}
+
+    return {
+        "windows": int(len(a)),
+        "position_m": stats(a[:, 0]),
+        "velocity_m_s": stats(a[:, 1]),
+        "rotation_deg": stats(a[:, 2]),
+        "const_velocity_position_m": stats(a[:, 3]),
+        "const_attitude_rotation_deg": stats(a[:, 4]),
+    }
+
+
+def run(root: Path, stride_s: float) -> dict:
+    recs = {s: load_blackbird(root / s) for s in SPLITS}
+    b_a, b_g = fit_constant_bias(recs["train"])
+    biases = {"zero": gtsam.imuBias.ConstantBias(), "train-fitted": gtsam.imuBias.ConstantBias(b_a, b_g)}
+    gravity_check = {}
+    for split, rec in recs.items():
+        f_w = rotation_from_wxyz(rec.ground_truth.q).apply(rec.imu.accel)
+        a = np.gradient(rec.ground_truth.v, rec.ground_truth.t, axis=0)
+        gravity_check[split] = (np.mean(f_w - a, axis=0)).tolist()
+    out = {
+        "stride_s": stride_s,
+        "train_fitted_bias": {"accel_m_s2": b_a.tolist(), "gyro_rad_s": b_g.tolist()},
+        "mean_of_R_f_minus_a_m_s2": gravity_check,
+        "splits": {s: {"duration_s": rec.duration, "path_m": float(np.sum(np.linalg.norm(np.diff(rec.ground_truth.p, axis=0), axis=1))),
+                       "imu_rate_hz": rec.imu.rate_hz} for s, rec in recs.items()},
+        "results": {},
+    }
+    for split, rec in recs.items():
+        for bias_name, bias in biases.items():
+            for h in HORIZONS_S:
+                out["results"][f"{split}/{bias_name}/{h:g}"] = prediction_errors(rec, h, stride_s, bias)
+    return out
+
+
+def report(res: dict, command: str) -> str:
+    b = res["train_fitted_bias"]
+    lines = [
+        "# Blackbird: GTSAM preintegration against Vicon (real quadrotor IMU)",
+        "",
+        f"Generated by `{command}` on `../shared/data/blackbird` (clover, yawForward, maxSpeed 5 m/s).",
+        "",
+        "| split | duration s | Vicon path m | IMU rate Hz | mean of R f − a (gravity check) m/s² |",
+        "|---|---|---|---|---|",
+    ]
+    for s, info in res["splits"].items():
+        g = res["mean_of_R_f_minus_a_m_s2"][s]
+        lines.append(f"| {s} | {info['duration_s']:.1f} | {info['path_m']:.1f} | {info['imu_rate_hz']:.1f} | {', '.join(f'{x:+.3f}' for x in g)} |")
+    lines += [
+        "",
+        "The gravity check (+9.8 on z only) confirms a Z-up world with the quaternions as R_W_IMU.",
+        "",
+        f"Windows start every {res['stride_s']:g} s; each starts from the Vicon state and predicts H ahead with",
+        "`PreintegratedCombinedMeasurements.predict` (project preintegration: midpoint rule, g = 9.81).",
+        f"Train-fitted constant bias (IMU frame): accel {', '.join(f'{x:+.3f}' for x in b['accel_m_s2'])} m/s², "
+        f"gyro {', '.join(f'{x:+.4f}' for x in b['gyro_rad_s'])} rad/s.",
+        "",
+        "| split | bias | H s | windows | position error m: mean / median / p95 | velocity error m/s median | rotation error ° median | const.-velocity position error m median | const.-attitude rotation ° median |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for key, r in res["results"].items():
+        split, bias, h = key.split("/")
+        p = r["position_m"]
+        lines.append(
+            f"| {split} | {bias} | {h} | {r['windows']} | {p['mean']:.3f} / {p['median']:.3f} / {p['p95']:.3f} | "
+            f"{r['velocity_m_s']['median']:.3f} | {r['rotation_deg']['median']:.3f} | {r['const_velocity_position_m']['median']:.3f} | "
+            f"{r['const_attitude_rotation_deg']['median']:.2f} |"
+        )
+    lines += [
+        "",
+        "Not done here: the learned displacement network trained on `train/` and the graph on `val/` against",
+        "strapdown (issue 7) need the trained models of the networks issue.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stride", type=float, default=0.5, help="seconds between window starts (default 0.5)")
+    parser.add_argument("--out", default="results/blackbird", help="output path without extension")
+    args = parser.parse_args(argv)
+    res = run(data_root() / "blackbird", args.stride)
+    command = "python scripts/blackbird_check.py" + ("" if args.stride == 0.5 else f" --stride {args.stride:g}")
+    command += "" if args.out == "results/blackbird" else f" --out {args.out}"
+    write_text_atomic(Path(args.out + ".json"), json.dumps(res, indent=2) + "\n")
+    text = report(res, command)
+    write_text_atomic(Path(args.out + ".md"), text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
