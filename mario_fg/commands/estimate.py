@@ -13,6 +13,7 @@ from mario_fg.data.trajectory import Trajectory, write_trajectory
 from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import strapdown
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.incremental import SMOOTHERS, solve_incremental
 from mario_fg.graph.smoother import solve_batch
 
 METHODS = ("strapdown", "classical")
@@ -26,8 +27,18 @@ def decimate(traj: Trajectory, rate_hz: float) -> Trajectory:
     return Trajectory(t=traj.t[idx], p=traj.p[idx], q=traj.q[idx], v=None if traj.v is None else traj.v[idx])
 
 
-def estimate(rec: Recording, method: str, sensors: str = "all", keyframe_hz: float = 10.0, progress: bool = False) -> Trajectory:
+def estimate(
+    rec: Recording,
+    method: str,
+    sensors: str = "all",
+    keyframe_hz: float = 10.0,
+    progress: bool = False,
+    smoother: str = "batch",
+    lag_s: float = 5.0,
+) -> Trajectory:
     """Run one estimator on ``rec``: ``strapdown`` (200 Hz output) or ``classical`` (keyframes).
+
+    ``smoother`` (classical): ``batch``, ``isam2`` or ``fixed-lag`` (window ``lag_s`` seconds).
 
     :class:`InputError` when the recording is too short for the method: strapdown needs two
     IMU samples, the graph at least one keyframe interval (two keyframes).
@@ -43,7 +54,9 @@ def estimate(rec: Recording, method: str, sensors: str = "all", keyframe_hz: flo
         return decimate(strapdown(rec), STRAPDOWN_OUTPUT_HZ)
     if method == "classical":
         config = GraphConfig(keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[sensors])
-        return solve_batch(rec, config, progress=progress).trajectory
+        if smoother == "batch":
+            return solve_batch(rec, config, progress=progress).trajectory
+        return solve_incremental(rec, config, smoother, lag_s, progress=progress).trajectory
     raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
 
 
@@ -52,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if not 0 < args.keyframe_hz <= rec.imu.rate_hz:
         raise InputError(f"--keyframe-hz {args.keyframe_hz:g} must be in (0, {rec.imu.rate_hz:.0f}] (the primary IMU rate)")
     t0 = time.perf_counter()
-    traj = estimate(rec, args.method, args.sensors, args.keyframe_hz, progress=not args.quiet)
+    if args.lag <= 0:
+        raise InputError(f"--lag {args.lag:g} must be > 0 seconds")
+    traj = estimate(rec, args.method, args.sensors, args.keyframe_hz, not args.quiet, args.smoother, args.lag)
     wall = time.perf_counter() - t0
     write_trajectory(args.out, traj)
     print(f"{args.method} ({args.sensors}): {len(traj)} poses over {rec.duration:.1f} s in {wall:.2f} s "
@@ -65,7 +80,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("recording", help="recording: .h5, Aria .vrs, Aria/Nymeria/AEA sequence folder or TLIO folder")
     p.add_argument("--method", choices=METHODS, default="classical", help="estimator (default: classical)")
     p.add_argument("--sensors", choices=tuple(SENSOR_SETS), default="all", help="analytic factors besides the primary IMU (default: all)")
-    p.add_argument("--smoother", choices=("batch",), default="batch", help="smoother for graph methods (default: batch)")
+    p.add_argument("--smoother", choices=SMOOTHERS, default="batch", help="smoother for graph methods (default: batch)")
+    p.add_argument("--lag", type=float, default=5.0, help="window of the fixed-lag smoother, s (default: 5)")
     p.add_argument("--keyframe-hz", type=float, default=10.0, help="keyframe rate of the graph (default: 10)")
     p.add_argument("--out", required=True, help="output trajectory: .tum (TUM) or .csv")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -41,7 +41,7 @@ class GraphSolution:
     final_error: float
 
 
-def _predict(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
+def predict_keyframe(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
     """Insert the IMU-predicted state of keyframe k + 1 from keyframe k."""
     state = gtsam.NavState(values.atPose3(X(k)), values.atVector(V(k)))
     bias = values.atConstantBias(B(k))
@@ -75,7 +75,7 @@ def _subgraph(cg: ClassicalGraph, indices: list[int]) -> gtsam.NonlinearFactorGr
     return g
 
 
-def _initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsam.Values:
+def initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsam.Values:
     values = gtsam.Values()
     values.insert(X(0), gtsam.Pose3(gtsam.Rot3(rotation_from_wxyz(start.q).as_matrix()), start.p))
     values.insert(V(0), start.v)
@@ -96,14 +96,14 @@ def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: boo
     config = config or GraphConfig()
     start = initial_state(rec)
     cg = build_graph(rec, start, config)
-    values = _initial_values(rec, cg, start)
+    values = initial_values(rec, cg, start)
     n = len(cg.kf_t)
     per_chunk = max(int(round(config.chunk_s * config.keyframe_hz)), 1)
     chunk_starts = range(0, n - 1, per_chunk)
     for k0 in tqdm(chunk_starts, desc="initialising", unit="chunk", disable=not progress):
         k1 = min(k0 + per_chunk, n - 1)
         for k in range(k0, k1):
-            _predict(cg, values, k)
+            predict_keyframe(cg, values, k)
         indices = [i for k in range(k0, k1) for i in cg.interval_factors[k]]
         indices += [i for k in range(k0 + 1, k1 + 1) for i in cg.keyframe_factors[k]]
         if k0 == 0:
@@ -115,14 +115,14 @@ def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: boo
         if cg.has_mag and k0 > 0:
             sub.add(gtsam.PriorFactorDouble(PSI0_KEY, values.atDouble(PSI0_KEY), gtsam.noiseModel.Isotropic.Sigma(1, 0.05)))
             sub.add(gtsam.PriorFactorVector(HARD_IRON_KEY, values.atVector(HARD_IRON_KEY), gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
-        chunk_values = _copy_keys(values, sub.keyVector())
+        chunk_values = copy_keys(values, sub.keyVector())
         solved = gauss_newton(sub, chunk_values, config.max_iterations)
         values.update(solved)
     result = gauss_newton(cg.graph, values, config.max_iterations)
     return _solution(cg, result)
 
 
-def _copy_keys(values: gtsam.Values, keys) -> gtsam.Values:
+def copy_keys(values: gtsam.Values, keys) -> gtsam.Values:
     """The entries of ``values`` for ``keys`` (typed by the key's symbol letter)."""
     out = gtsam.Values()
     for key in keys:

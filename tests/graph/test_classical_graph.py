@@ -90,3 +90,18 @@ def test_all_sensors_beat_every_single_one_on_noisy_data(noisy):
     gt = ground_truth_trajectory(noisy.ground_truth)
     ate = {s: evaluate_trajectories(solve_batch(noisy, GraphConfig(sensors=SENSOR_SETS[s])).trajectory, gt).metrics["ate"] for s in SENSOR_SETS}
     assert ate["all"] < min(ate[s] for s in ("base", "sec-imu", "baro", "mag"))
+
+
+@pytest.mark.parametrize("smoother", ["isam2", "fixed-lag"])
+def test_incremental_smoothers_agree_with_batch(noisy, smoother):
+    from mario_fg.graph.incremental import solve_incremental
+
+    gt = ground_truth_trajectory(noisy.ground_truth)
+    config = GraphConfig(sensors=SENSOR_SETS["all"])
+    batch = evaluate_trajectories(solve_batch(noisy, config).trajectory, gt).metrics
+    result = solve_incremental(noisy, config, smoother, lag_s=3.0)
+    inc = evaluate_trajectories(result.trajectory, gt).metrics
+    assert len(result.trajectory) == len(result.update_times_s)
+    assert inc["ate_v"] < 0.1
+    # ISAM2 smooths the whole history: the batch answer; fixed-lag smooths within 3 s only
+    assert inc["ate"] < (1.05 if smoother == "isam2" else 1.5) * batch["ate"]
