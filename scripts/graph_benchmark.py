@@ -1,0 +1,84 @@
+"""Speed of the classical graph: batch, ISAM2 and fixed-lag side by side on one simulated recording.
+
+Reports seconds of recording per wall second (x real time), per-update latency (mean, p99)
+for the incremental smoothers, peak RSS of each run (a separate process per smoother, so
+one run's memory does not hide another's), and the ATE of each.
+
+    python scripts/graph_benchmark.py --duration 300 --seed 3 --out results/graph_benchmark.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import resource
+import time
+
+import numpy as np
+
+from mario_fg.atomic import write_text_atomic
+from mario_fg.data.trajectory import ground_truth_trajectory
+from mario_fg.eval import evaluate_trajectories
+from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.incremental import solve_incremental
+from mario_fg.graph.smoother import solve_batch
+from mario_fg.sim import SimConfig, simulate_recording
+
+
+def _run(args: tuple[str, str, float, int, str, float]) -> dict:
+    smoother, scenario, duration, seed, sensors, lag = args
+    rec = simulate_recording(SimConfig(scenario=scenario, duration=duration, seed=seed))
+    config = GraphConfig(sensors=SENSOR_SETS[sensors])
+    t0 = time.perf_counter()
+    if smoother == "batch":
+        traj = solve_batch(rec, config).trajectory
+        updates = None
+    else:
+        result = solve_incremental(rec, config, smoother, lag)
+        traj, updates = result.trajectory, result.update_times_s
+    wall = time.perf_counter() - t0
+    m = evaluate_trajectories(traj, ground_truth_trajectory(rec.ground_truth)).metrics
+    out = {
+        "smoother": smoother,
+        "wall_s": wall,
+        "x_real_time": rec.duration / wall,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "ate_m": m["ate"],
+        "ate_v_m": m["ate_v"],
+        "keyframes": len(traj),
+    }
+    if updates is not None:
+        out["update_ms_mean"] = float(np.mean(updates) * 1e3)
+        out["update_ms_p99"] = float(np.percentile(updates, 99) * 1e3)
+        half = len(updates) // 2
+        out["update_ms_mean_first_half"] = float(np.mean(updates[:half]) * 1e3)
+        out["update_ms_mean_second_half"] = float(np.mean(updates[half:]) * 1e3)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=300.0)
+    parser.add_argument("--scenario", default="mixed")
+    parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument("--sensors", default="all", choices=tuple(SENSOR_SETS))
+    parser.add_argument("--lag", type=float, default=5.0)
+    parser.add_argument("--out", default="results/graph_benchmark.json")
+    a = parser.parse_args()
+    runs = []
+    ctx = mp.get_context("spawn")
+    for smoother in ("batch", "isam2", "fixed-lag"):
+        with ctx.Pool(1) as pool:
+            runs.append(pool.map(_run, [(smoother, a.scenario, a.duration, a.seed, a.sensors, a.lag)])[0])
+        print(json.dumps(runs[-1]))
+    payload = {
+        "command": f"python scripts/graph_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seed {a.seed} --sensors {a.sensors} --lag {a.lag:g}",
+        "data": f"simulated '{a.scenario}' recording, {a.duration:g} s, seed {a.seed}, 10 Hz keyframes",
+        "runs": runs,
+    }
+    write_text_atomic(a.out, json.dumps(payload, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
