@@ -16,6 +16,7 @@ fires; priors on the first state.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import gtsam
@@ -154,9 +155,13 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> Classic
     """Assemble the classical graph of ``rec`` starting from ``start`` (the first keyframe's state)."""
     kf_t = keyframe_times(rec, config.keyframe_hz)
     n = len(kf_t)
-    use_imu2 = "imu2" in config.sensors and rec.imu2 is not None
-    use_baro = "baro" in config.sensors and rec.baro is not None
-    use_mag = "mag" in config.sensors and rec.mag is not None
+    present = rec.streams()
+    missing = sorted(s for s in config.sensors if s not in present)
+    if missing:
+        warnings.warn(f"recording has no {', '.join(missing)} stream: those factors are left out", stacklevel=2)
+    use_imu2 = "imu2" in config.sensors and "imu2" in present
+    use_baro = "baro" in config.sensors and "baro" in present
+    use_mag = "mag" in config.sensors and "mag" in present
     g = gtsam.NonlinearFactorGraph()
     offset = 0.0
     imu2 = None

@@ -93,3 +93,16 @@ def test_estimate_then_evaluate(tmp_path, capsys):
     code = main(["estimate", str(rec_path), "--keyframe-hz", "0", "--out", str(tmp_path / "x.tum")])
     assert code == 2 and "--keyframe-hz 0 must be in" in capsys.readouterr().err
     assert not (tmp_path / "x.tum").exists()
+
+
+def test_missing_streams_are_dropped_with_a_warning(tmp_path, capsys):
+    from synthetic import kinematic_recording
+
+    rec = kinematic_recording(6.0, seed=4, noise=True)
+    rec.mag = None
+    rec.baro = None
+    save_recording(rec, tmp_path / "rec.h5")
+    code = main(["estimate", str(tmp_path / "rec.h5"), "--sensors", "all", "--out", str(tmp_path / "e.tum"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 0 and (tmp_path / "e.tum").exists()
+    assert "mario-fg estimate: warning: recording has no baro, mag stream: those factors are left out" in err
