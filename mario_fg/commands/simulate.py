@@ -28,7 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--tum", help="also write the ground-truth device trajectory as TUM")
     p.add_argument("--tlio", help="also export to a TLIO sequence folder")
     p.add_argument("--plot", help="also write an overview figure (PNG)")
-    p.add_argument("--virtual", metavar="MPS_CSV", help="synthesise the sensors along an MPS closed_loop_trajectory.csv")
+    p.add_argument(
+        "--virtual", metavar="MPS_CSV", help="synthesise the sensors along an MPS closed_loop_trajectory.csv"
+    )
     p.add_argument("--benchmark", metavar="DIR", help="generate a benchmark (train/val/test split by subject) into DIR")
     p.add_argument("--subjects", type=int, default=10, help="benchmark: number of subjects (default 10)")
     p.add_argument("--per-subject", type=int, default=2, help="benchmark: recordings per subject (default 2)")
@@ -53,17 +55,32 @@ def run(args: argparse.Namespace) -> int:
         from mario_fg.sim.benchmark import BenchmarkSpec, generate_benchmark
 
         spec = BenchmarkSpec(
-            subjects=args.subjects, recordings_per_subject=args.per_subject, duration=args.duration or 600.0, seed=args.seed
+            subjects=args.subjects,
+            recordings_per_subject=args.per_subject,
+            duration=args.duration or 600.0,
+            seed=args.seed,
         )
         manifest = generate_benchmark(args.benchmark, spec)
-        print(json.dumps({"benchmark": args.benchmark, "subjects": manifest["subjects"], "recordings": len(manifest["recordings"])}))
+        print(
+            json.dumps(
+                {
+                    "benchmark": args.benchmark,
+                    "subjects": manifest["subjects"],
+                    "recordings": len(manifest["recordings"]),
+                }
+            )
+        )
         return 0
 
     from mario_fg.data.h5format import save_recording
     from mario_fg.sim.simulate import simulate_recording
 
     cfg = SimConfig(
-        scenario=args.scenario, duration=args.duration or 60.0, seed=args.seed, subject_id=args.subject, noise_free=args.noise_free
+        scenario=args.scenario,
+        duration=args.duration or 60.0,
+        seed=args.seed,
+        subject_id=args.subject,
+        noise_free=args.noise_free,
     )
     start = time.perf_counter()
     if args.virtual:
@@ -71,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
 
         rec = virtual_recording_from_mps(args.virtual, cfg)
     else:
-        rec = simulate_recording(cfg)
+        rec = simulate_recording(cfg, progress=cfg.duration >= 300.0)
     wall = time.perf_counter() - start
     rec.validate("simulated recording")
     save_recording(rec, args.out)

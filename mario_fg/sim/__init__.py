@@ -6,6 +6,11 @@ internal body motion and device trajectory), :class:`SimConfig` (all settings).
 """
 
 from mario_fg.sim.config import SCENARIOS, SimConfig
-from mario_fg.sim.simulate import Simulation, default_recording, simulate, simulate_recording
+from mario_fg.sim.simulate import (
+    Simulation,
+    default_recording,
+    simulate,
+    simulate_recording,
+)
 
 __all__ = ["SCENARIOS", "SimConfig", "Simulation", "default_recording", "simulate", "simulate_recording"]

@@ -73,7 +73,7 @@ def _stand(rng: np.random.Generator, dur: tuple[float, float] = (2.0, 12.0)) -> 
     return Segment("stand", rng.uniform(*dur))
 
 
-def _turn(rng: np.random.Generator, s: Subject) -> Segment:
+def _turn(rng: np.random.Generator) -> Segment:
     angle = rng.choice([-1.0, 1.0]) * rng.uniform(np.pi / 2, np.pi)
     return Segment("turn", 1.0 + abs(angle) / 1.6, turn=float(angle), cadence=1.7)
 
@@ -130,7 +130,7 @@ def _stairs_block(rng: np.random.Generator, s: Subject) -> list[Segment]:
         _stairs(rng, s, up),
         _walk(rng, s, (2.0, 4.0)),
         _stand(rng, (1.0, 3.0)),
-        _turn(rng, s),
+        _turn(rng),
         _walk(rng, s, (2.0, 4.0)),
         _stairs(rng, s, not up),
         _walk(rng, s, (3.0, 6.0)),
@@ -149,7 +149,7 @@ def _block(scenario: str, rng: np.random.Generator, s: Subject) -> list[Segment]
         if r < 0.6:
             return [_walk(rng, s)]
         if r < 0.8:
-            return [_stand(rng, (1.0, 5.0)), _turn(rng, s)]
+            return [_stand(rng, (1.0, 5.0)), _turn(rng)]
         return [_stand(rng, (2.0, 8.0))]
     if scenario == "stairs":
         return _stairs_block(rng, s) + [_stand(rng, (1.0, 4.0))]
@@ -158,7 +158,7 @@ def _block(scenario: str, rng: np.random.Generator, s: Subject) -> list[Segment]
         if r < 0.4:
             return _sit_block(rng, (20.0, 120.0))
         if r < 0.75:
-            return [_walk(rng, s, (3.0, 12.0)), _stand(rng, (2.0, 6.0)), _turn(rng, s)]
+            return [_walk(rng, s, (3.0, 12.0)), _stand(rng, (2.0, 6.0)), _turn(rng)]
         return [_stand(rng, (5.0, 25.0))]
     choices = ("walk", "stand", "turn", "sit", "stairs", "ramp", "jog", "side_step")
     weights = np.array([0.30, 0.10, 0.10, 0.12, 0.14, 0.08, 0.08, 0.08])
@@ -168,7 +168,7 @@ def _block(scenario: str, rng: np.random.Generator, s: Subject) -> list[Segment]
     if kind == "stand":
         return [_stand(rng)]
     if kind == "turn":
-        return [_stand(rng, (1.0, 3.0)), _turn(rng, s)]
+        return [_stand(rng, (1.0, 3.0)), _turn(rng)]
     if kind == "sit":
         return _sit_block(rng)
     if kind == "stairs":

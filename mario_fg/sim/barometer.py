@@ -43,7 +43,7 @@ def simulate_barometer(
     noise_free: bool,
 ) -> tuple[BaroStream, dict]:
     """50 Hz pressure stream; returns the stream and the drawn steps (times s, sizes Pa)."""
-    t = sample_times(traj.t1 - traj.t0, cfg.rate_hz, rng, 0.0)
+    t = sample_times(traj.t1 - traj.t0, cfg.rate_hz, rng)
     p_b, R_W_B = traj.pose(t + traj.t0)
     z = p_b[:, 2] + R_W_B[:, 2, :] @ T_B_S[:3, 3]
     pressure = altitude_to_pressure(site.elevation_m + z)
@@ -56,13 +56,18 @@ def simulate_barometer(
         times = np.sort(rng.uniform(t[0], t[-1], n_steps))
         sizes = rng.normal(0.0, cfg.step_std_pa, n_steps)
         steps = np.zeros(len(t))
-        for ts, size in zip(times, sizes):
+        for ts, size in zip(times, sizes, strict=True):
             steps[t >= ts] += size
         temp_offset = cfg.temperature_coeff_pa_per_k * (temp - cfg.ambient_temperature_c)
         pressure = pressure + drift + steps + temp_offset + rng.normal(0.0, cfg.noise_std, len(t))
         temp = temp + rng.normal(0.0, 0.02, len(t))
         info = {"step_times_s": times.tolist(), "step_sizes_pa": sizes.tolist()}
     stream = BaroStream(
-        name="baro0", t=t, pressure=pressure, temperature=temp, T_B_S=T_B_S.copy(), noise_std=None if noise_free else cfg.noise_std
+        name="baro0",
+        t=t,
+        pressure=pressure,
+        temperature=temp,
+        T_B_S=T_B_S.copy(),
+        noise_std=None if noise_free else cfg.noise_std,
     )
     return stream, info

@@ -45,7 +45,11 @@ def split_subjects(n: int, fractions: tuple[float, float, float], seed: int) -> 
     n_val = max(1 if n >= 3 else 0, int(round(fractions[1] * n)))
     n_test = max(1 if n >= 2 else 0, int(round(fractions[2] * n)))
     n_train = max(0, n - n_val - n_test)
-    return {"train": sorted(ids[:n_train]), "val": sorted(ids[n_train : n_train + n_val]), "test": sorted(ids[n_train + n_val :])}
+    return {
+        "train": sorted(ids[:n_train]),
+        "val": sorted(ids[n_train : n_train + n_val]),
+        "test": sorted(ids[n_train + n_val :]),
+    }
 
 
 def generate_benchmark(folder: str | os.PathLike, spec: BenchmarkSpec, progress: bool = True) -> dict:
@@ -68,7 +72,9 @@ def generate_benchmark(folder: str | os.PathLike, spec: BenchmarkSpec, progress:
         cfg = SimConfig(scenario=scenario, duration=spec.duration, seed=seed, subject_id=sid)
         save_recording(simulate_recording(cfg), out / split / f"{name}.h5")
         lists[split].append(f"{split}/{name}")
-        entries.append({"split": split, "subject": sid, "seed": seed, "scenario": scenario, "file": f"{split}/{name}.h5"})
+        entries.append(
+            {"split": split, "subject": sid, "seed": seed, "scenario": scenario, "file": f"{split}/{name}.h5"}
+        )
     for split in SPLITS:
         write_text_atomic(out / f"{split}_list.txt", "".join(f"{x}\n" for x in lists[split]))
     manifest = {

@@ -14,10 +14,14 @@ Noise magnitudes and their sources:
 * Scale factor error 0.4 % and misalignment 0.2 %: BMI270 datasheet sensitivity tolerance.
 * Saturation: BMI270 ranges +-2000 deg/s and +-16 g.
 * Time offsets: the online calibration's TimeOffsetSec_Device_{Gyro,Accel} are 0.4-4 ms.
+  Timestamp jitter: 29 us on imu-right and ~0 on imu-left, measured on the real Gen1 sample
+  (``results/aria_sensor_check.md``).
 * Magnetometer: BMM150-class noise 0.3-0.6 uT RMS; hard iron of a few to tens of uT and
   soft iron of a few percent are typical for a magnetometer next to electronics.
 * Barometer: BMP390-class RMS noise about 1 Pa at moderate oversampling, relative accuracy
-  +-3 Pa, temperature coefficient of offset +-0.6 Pa/K.
+  +-3 Pa, temperature coefficient of offset up to +-0.6 Pa/K (0.3 Pa/K used). Weather:
+  synoptic pressure changes of ~1 hPa per hour or less (0.1 Pa/sqrt(s) random walk);
+  door and HVAC steps of a few Pa.
 """
 
 from __future__ import annotations
@@ -65,10 +69,10 @@ class BaroConfig:
 
     rate_hz: float = 50.0
     noise_std: float = 1.0
-    weather_drift_std_pa_per_sqrt_s: float = 0.15
+    weather_drift_std_pa_per_sqrt_s: float = 0.1
     step_rate_per_min: float = 0.3
-    step_std_pa: float = 4.0
-    temperature_coeff_pa_per_k: float = 0.6
+    step_std_pa: float = 2.0
+    temperature_coeff_pa_per_k: float = 0.3
     ambient_temperature_c: float = 22.0
     warmup_delta_c: float = 10.0
     warmup_tau_s: float = 300.0
@@ -102,9 +106,11 @@ class SimConfig:
     kin_rate_hz: float = 100.0
     gt_rate_hz: float = 1000.0
     lower_body_rate_hz: float = 100.0
-    imu: ImuConfig = field(default_factory=ImuConfig)
+    imu: ImuConfig = field(default_factory=lambda: ImuConfig(clock_jitter_s=3e-5))
     imu2: ImuConfig = field(
-        default_factory=lambda: ImuConfig(rate_hz=800.0, gyro_noise_density=1.7e-4, accel_noise_density=1.9e-3)
+        default_factory=lambda: ImuConfig(
+            rate_hz=800.0, gyro_noise_density=1.7e-4, accel_noise_density=1.9e-3, clock_jitter_s=1e-6
+        )
     )
     mag: MagConfig = field(default_factory=MagConfig)
     baro: BaroConfig = field(default_factory=BaroConfig)

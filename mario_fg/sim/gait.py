@@ -5,13 +5,15 @@ Pipeline (all at the kinematic rate, vectorised over samples):
 1. The schedule gives smoothed targets: travel speed, facing yaw rate, cadence.
    Integrating them gives the pelvis path (xy), facing yaw and path arclength ``s``.
 2. Heel strikes happen at integer crossings of the gait phase (steps); each lands one foot
-   at the path point of its mid-stance (beside the path by half the step width, snapped to
-   a stair tread on stairs) at the ground height there. A planted foot does not move until
-   its lift-off; swing feet follow minimum-jerk curves with clearance over the risers.
-3. Pelvis height *follows from the legs*: for each foot, the height at which the hip is at
-   the leg length given by a gait-phase knee-flexion curve (loading response, push-off) from
-   the planted ankle, or at full reach for a swing foot; the pelvis takes the lower of the
-   two, smoothed. Sitting blends in a chair height with the pelvis moved back.
+   where the pelvis path will be after ``MIDSTANCE`` of its stance (beside the path by half
+   the step width, snapped to a stair tread on stairs) at the ground height there. While
+   planted, the ball of the foot (SMPL ``foot`` joint) does not move; the heel rises about it
+   in late stance. Swing feet follow minimum-jerk curves with clearance over the risers.
+3. Pelvis height *follows from the legs*: for each planted foot, the height at which the
+   hip is at the leg length given by a gait-phase knee-flexion curve (loading response);
+   for a swing foot, full reach plus ``SWING_SLACK_M``. The pelvis follows a step-frequency
+   oscillation under the lower envelope (grey erosion, then Gaussian smoothing) of the lower
+   of the two. Sitting blends in a chair height with the pelvis moved back.
 4. Two-link inverse kinematics (knee pointing forward) gives knees; segment frames give
    SMPL-style local joint rotations for the 9 joints, whose forward kinematics reproduce the
    joint positions.
@@ -33,6 +35,23 @@ from mario_fg.sim.person import Subject
 from mario_fg.sim.trajectory import cpf_rotation
 
 LEFT, RIGHT = 0, 1
+
+WALK_DUTY = 0.58
+"""Fraction of a stride each foot is planted when walking (jogging: 0.38)."""
+MIDSTANCE = 0.4
+"""A foot lands where the pelvis path will be after this fraction of its stance."""
+HEEL_RISE_RAD = np.deg2rad(40.0)
+"""Foot pitch (heel up, rotating about the ball of the foot) reached at lift-off."""
+HEEL_RISE_FRACTION = 0.55
+HEEL_RISE_MAX_S = 0.4
+"""The heel rises over the last ``HEEL_RISE_FRACTION`` of stance, at most this long (s)."""
+EROSION_S = 0.3
+SMOOTH_S = 0.06
+"""Pelvis height: lower envelope (grey erosion) window and Gaussian smoothing sigma (s)."""
+SWING_SLACK_M = 0.04
+"""A swing foot may fall this short of its target (m) before it lowers the pelvis."""
+BOB_AMPLITUDE_M = 0.025
+"""Pelvis vertical oscillation amplitude at 1.3 m/s (m)."""
 
 
 @dataclass
@@ -92,15 +111,15 @@ def _targets(segments: list[Segment], t: np.ndarray) -> dict[str, np.ndarray]:
     out = {k: np.zeros(n) for k in ("speed", "yaw_rate", "cadence", "lateral", "sit", "duty", "lean", "gait")}
     out["activity"] = np.zeros(n, dtype=np.int64)
     start = 0.0
-    for seg in segments:
-        end = start + seg.duration
+    for i, seg in enumerate(segments):
+        end = start + seg.duration if i + 1 < len(segments) else np.inf
         m = (t >= start) & (t < end)
         out["activity"][m] = ACTIVITY_NAMES.index(seg.activity)
         out["speed"][m] = seg.speed
         out["yaw_rate"][m] = seg.turn / max(seg.duration, 1e-3)
         out["cadence"][m] = seg.cadence
         out["lateral"][m] = seg.lateral
-        out["duty"][m] = 0.38 if seg.activity == "jog" else 0.62
+        out["duty"][m] = 0.38 if seg.activity == "jog" else WALK_DUTY
         out["gait"][m] = 1.0 if seg.activity in GAIT_ACTIVITIES else 0.0
         u = (t[m] - start) / max(seg.duration, 1e-3)
         if seg.activity == "sit_down":
@@ -111,9 +130,6 @@ def _targets(segments: list[Segment], t: np.ndarray) -> dict[str, np.ndarray]:
             out["sit"][m] = 1.0 - _min_jerk(u)
         out["lean"][m] = {"stairs_up": 0.12, "ramp_up": 0.06, "jog": 0.12, "sit": 0.08}.get(seg.activity, 0.0)
         start = end
-    last = t >= start
-    if last.any():
-        out["activity"][last] = out["activity"][~last][-1] if (~last).any() else 0
     return out
 
 
@@ -139,7 +155,7 @@ def _ground_profile(segments: list[Segment], t: np.ndarray, s: np.ndarray) -> Gr
 class _Path:
     """Smoothed travel path of the pelvis (before sway and sitting offsets)."""
 
-    def __init__(self, segments: list[Segment], t: np.ndarray, rate: float, subject: Subject, yaw0: float):
+    def __init__(self, segments: list[Segment], t: np.ndarray, rate: float, yaw0: float):
         tg = _targets(segments, t)
         sig = 0.3 * rate
         self.activity = tg["activity"]
@@ -165,8 +181,9 @@ def _lateral_dir(yaw: np.ndarray | float) -> np.ndarray:
     return np.stack([-np.sin(yaw), np.cos(yaw)], axis=-1)
 
 
-def _plan_footsteps(path: _Path, t: np.ndarray, subject: Subject) -> list[Footstep]:
-    """Footsteps from gait-phase heel strikes; closing steps bring the feet together at stops."""
+def _plan_footsteps(path: _Path, t: np.ndarray, subject: Subject) -> tuple[list[Footstep], np.ndarray]:
+    """Footsteps from gait-phase heel strikes (closing steps bring the feet together at
+    stops) and the gait phase (N,) in steps (integer at heel strikes)."""
     rate = 1.0 / (t[1] - t[0])
     n = len(t)
     width = subject.hip_half_width + 0.01
@@ -203,7 +220,7 @@ def _plan_footsteps(path: _Path, t: np.ndarray, subject: Subject) -> list[Footst
                 side = 1 - side
         side = 1 - side
         T = 1.0 / path.cadence[k]
-        steps.append(place(side, t[k], min(t[k] + path.duty[k] * T, t[-1])))
+        steps.append(place(side, t[k], min(t[k] + 2.0 * MIDSTANCE * path.duty[k] * T, t[-1])))
         last_strike_k = k
     if last_strike_k is not None and not path.gait[last_strike_k:].all():
         k_stop = last_strike_k + int(np.argmin(path.gait[last_strike_k:]))
@@ -217,13 +234,7 @@ def _plan_footsteps(path: _Path, t: np.ndarray, subject: Subject) -> list[Footst
             k = min(int(round(nxt.t_land * rate)), n - 1)
             swing = 2.0 * (1.0 - path.duty[k]) / path.cadence[k]
             st.t_lift = max(nxt.t_land - swing, st.t_land + 0.05, nxt.t_land - 1.2)
-    return steps
-
-
-EROSION_S = 0.3
-SMOOTH_S = 0.06
-HEEL_RISE_RAD = np.deg2rad(22.0)
-"""Foot pitch (heel up, rotating about the ball of the foot) reached at lift-off."""
+    return steps, phase
 
 
 def _foot_rot(yaw: np.ndarray, pitch: np.ndarray) -> np.ndarray:
@@ -254,7 +265,11 @@ def _foot_tracks(steps: list[Footstep], t: np.ndarray, foot_bone: np.ndarray) ->
             i0, i1 = np.searchsorted(t, [st.t_land, st.t_lift])
             planted = slice(i0, i1)
             toe = st.ankle + _foot_rot(np.array([st.yaw]), np.zeros(1))[0] @ foot_bone
-            rise_len = min(0.3, 0.4 * (st.t_lift - max(st.t_land, t[0]))) if np.isfinite(st.t_lift) else 0.0
+            rise_len = (
+                min(HEEL_RISE_MAX_S, HEEL_RISE_FRACTION * (st.t_lift - max(st.t_land, t[0])))
+                if np.isfinite(st.t_lift)
+                else 0.0
+            )
             if rise_len > 0:
                 p_pl = HEEL_RISE_RAD * _min_jerk(1.0 - (st.t_lift - t[planted]) / rise_len)
             else:
@@ -283,11 +298,11 @@ def _foot_tracks(steps: list[Footstep], t: np.ndarray, foot_bone: np.ndarray) ->
 
 
 def _knee_flexion(since: np.ndarray, contact: np.ndarray, jog: np.ndarray) -> np.ndarray:
-    """Prescribed knee flexion (rad) of each planted leg: 5 deg plus a loading-response bump
-    (15 deg walking, 35 deg jogging) 0.12 s after landing; swing legs get 6 deg (only a
+    """Prescribed knee flexion (rad) of each planted leg: 4 deg plus a loading-response bump
+    (8 deg walking, 35 deg jogging) 0.12 s after landing; swing legs get 3 deg (only a
     reach limit for the pelvis height)."""
-    load = np.deg2rad(np.where(jog[:, None], 35.0, 15.0)) * np.exp(-0.5 * ((since - 0.12) / 0.06) ** 2)
-    return np.where(contact, np.deg2rad(5.0) + load, np.deg2rad(6.0))
+    load = np.deg2rad(np.where(jog[:, None], 35.0, 8.0)) * np.exp(-0.5 * ((since - 0.12) / 0.06) ** 2)
+    return np.where(contact, np.deg2rad(4.0) + load, np.deg2rad(3.0))
 
 
 def _pelvis_height_limit(
@@ -300,23 +315,26 @@ def _pelvis_height_limit(
     return ankle[:, :, 2] + vert - hip_rel[:, :, 2]
 
 
-def _frames_from_axes(y: np.ndarray, z_hint: np.ndarray) -> np.ndarray:
-    """(N,3,3) right-handed frames with columns (x, y, z): y given, z from the hint made orthogonal."""
+def _segment_frames(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) right-handed frames with columns (x, y, x cross y) from orthonormal x, y."""
     y = y / np.linalg.norm(y, axis=-1, keepdims=True)
-    z = z_hint - np.sum(z_hint * y, axis=-1, keepdims=True) * y
-    z /= np.linalg.norm(z, axis=-1, keepdims=True)
-    x = np.cross(y, z)
-    return np.stack([x, y, z], axis=-1)
+    return np.stack([x, y, np.cross(x, y)], axis=-1)
 
 
 def simulate_lower_body(
     segments: list[Segment], subject: Subject, rate: float, duration: float, yaw0: float = 0.0
 ) -> LowerBodyMotion:
-    """Lower-body motion for the schedule at ``rate`` Hz over ``duration`` s."""
-    n = int(round(duration * rate)) + 1
+    """Lower-body motion for the schedule at ``rate`` Hz over ``duration`` s.
+
+    The last activity is planned on past the end, so feet planted at the end behave as
+    they would mid-recording.
+    """
+    # plan 2 s beyond the end, so the last planted feet still lift off on time
+    n_out = int(round(duration * rate)) + 1
+    n = n_out + int(round(2.0 * rate))
     t = np.arange(n) / rate
-    path = _Path(segments, t, rate, subject, yaw0)
-    steps = _plan_footsteps(path, t, subject)
+    path = _Path(segments, t, rate, yaw0)
+    steps, phase = _plan_footsteps(path, t, subject)
     foot_bone = np.array([0.0, -subject.ankle_height, 0.55 * subject.foot_length])
     ft = _foot_tracks(steps, t, foot_bone)
     jog = path.activity == ACTIVITY_NAMES.index("jog")
@@ -334,19 +352,32 @@ def simulate_lower_body(
     pel_xy = path.xy + sway[:, None] * left2 - sit_back[:, None] * fwd2
     pel_tilt = np.deg2rad(8.0) + 0.03 * path.speed
     R_pel = cpf_rotation(pel_yaw, pel_tilt, np.zeros(n))
-    hip_off = np.array([[subject.hip_half_width, -subject.pelvis_above_hip, 0.0], [-subject.hip_half_width, -subject.pelvis_above_hip, 0.0]])
+    hip_off = np.array(
+        [
+            [subject.hip_half_width, -subject.pelvis_above_hip, 0.0],
+            [-subject.hip_half_width, -subject.pelvis_above_hip, 0.0],
+        ]
+    )
     hip_rel = np.einsum("nij,kj->nki", R_pel, hip_off)  # (N,2,3)
 
     kappa = _knee_flexion(ft["since"], ft["contact"], jog)
-    h_leg = np.min(_pelvis_height_limit(ft["ankle"], hip_rel, pel_xy, kappa, l1, l2), axis=1)
+    limits = _pelvis_height_limit(ft["ankle"], hip_rel, pel_xy, kappa, l1, l2)
+    h_leg = np.min(np.where(ft["contact"], limits, limits + SWING_SLACK_M), axis=1)
     ground_mid = np.mean(ft["ankle"][:, :, 2], axis=1) - subject.ankle_height
     h_sit = ground_mid + subject.ankle_height + 0.95 * l2 + subject.pelvis_above_hip
     h = (1.0 - path.sit) * h_leg + path.sit * np.minimum(h_sit, h_leg)
     # knee and spine compliance smooth the pendulum arcs; planted legs must still reach
-    reach = _pelvis_height_limit(ft["ankle"], hip_rel, pel_xy, np.full((n, 2), np.deg2rad(1.5)), l1, l2)
+    reach = _pelvis_height_limit(ft["ankle"], hip_rel, pel_xy, np.full((n, 2), np.deg2rad(5.0)), l1, l2)
     reach = np.min(np.where(ft["contact"], reach, np.inf), axis=1)
-    h = grey_erosion(h, size=int(EROSION_S * rate) | 1, mode="nearest")
-    pel_z = np.minimum(gaussian_filter1d(h, SMOOTH_S * rate, mode="nearest") - 0.003, reach - 0.002)
+    # pelvis vertical oscillation at the step frequency (walking: highest at mid-stance,
+    # jogging: lowest), under the lower envelope that keeps the planted legs reachable
+    amp = BOB_AMPLITUDE_M * gaussian_filter1d(
+        np.clip(path.speed / 1.3, 0.0, 1.2) * np.where(jog, -1.0, 1.0), 0.2 * rate
+    )
+    trough = (2.0 * path.duty - 1.0) / 2.0
+    osc = -amp * np.cos(2.0 * np.pi * (phase - trough))
+    env = grey_erosion(h - osc, size=int(EROSION_S * rate) | 1, mode="nearest")
+    pel_z = np.minimum(gaussian_filter1d(env, SMOOTH_S * rate, mode="nearest") - 0.003 + osc, reach - 0.002)
     pelvis = np.column_stack([pel_xy, pel_z])
 
     # two-link IK per leg, knees towards the pelvis forward direction
@@ -364,9 +395,11 @@ def simulate_lower_body(
     nvec /= np.linalg.norm(nvec, axis=2, keepdims=True)
     knees = hips + l1 * (cos_a[:, :, None] * u + np.sqrt(1.0 - cos_a**2)[:, :, None] * nvec)
 
-    G_thigh = _frames_from_axes(hips - knees, np.broadcast_to(fwd3[:, None, :], hips.shape))
-    G_shank_y = (knees - ankles) / l2
-    G_shank = np.stack([G_thigh[..., 0], G_shank_y, np.cross(G_thigh[..., 0], G_shank_y)], axis=-1)
+    # segment frames: x = knee axis (normal of the leg plane, to the left), y up the segment
+    knee_axis = np.cross(nvec, u)
+    knee_axis /= np.linalg.norm(knee_axis, axis=2, keepdims=True)
+    G_thigh = _segment_frames(knee_axis, (hips - knees) / l1)
+    G_shank = _segment_frames(knee_axis, (knees - ankles) / l2)
     G_foot = cpf_rotation(ft["yaw"], ft["pitch"], np.zeros_like(ft["yaw"]))
     toes = ankles + np.einsum("nkij,j->nki", G_foot, foot_bone)
 
@@ -396,23 +429,24 @@ def simulate_lower_body(
     rest[4] = rest[8] = foot_bone
 
     lean = subject.trunk_lean + 0.04 * path.speed + path.lean_target + 0.45 * np.sin(np.pi * path.sit)
+    k = slice(0, n_out)
     return LowerBodyMotion(
-        t=t,
-        joints=joints,
-        local_rot=local,
-        global_rot=G,
-        contact=ft["contact"],
-        activity=path.activity,
-        facing=path.facing,
-        speed=path.speed,
-        yaw_rate=path.yaw_rate,
-        trunk_lean=lean,
-        sit=path.sit,
-        s=path.s,
+        t=t[k],
+        joints=joints[k],
+        local_rot=local[k],
+        global_rot=G[k],
+        contact=ft["contact"][k],
+        activity=path.activity[k],
+        facing=path.facing[k],
+        speed=path.speed[k],
+        yaw_rate=path.yaw_rate[k],
+        trunk_lean=lean[k],
+        sit=path.sit[k],
+        s=path.s[k],
         footsteps=steps,
         ground=path.ground,
         rest_offsets=rest,
-        ik_clamped=int((clamped & ft["contact"]).any(axis=1).sum()),
+        ik_clamped=int((clamped & ft["contact"])[k].any(axis=1).sum()),
     )
 
 

@@ -27,13 +27,15 @@ def _gaze_shifts(t: np.ndarray, rate_hz: float, std: float, limit: float, rng: n
     n_events = rng.poisson(rate_hz * (t[-1] - t[0])) + 1
     times = np.sort(rng.uniform(t[0], t[-1], n_events))
     targets = np.clip(rng.normal(0.0, std, n_events), -limit, limit)
+    settled = np.zeros(len(t) + 1)
     prev = 0.0
-    for ts, target in zip(times, targets):
+    for ts, target in zip(times, targets, strict=True):
         dur = 0.3 + 0.5 * abs(target - prev)
-        u = (t - ts) / dur
-        out += (target - prev) * _min_jerk(u)
+        i0, i1 = np.searchsorted(t, [ts, ts + dur])
+        out[i0:i1] += (target - prev) * _min_jerk((t[i0:i1] - ts) / dur)
+        settled[i1] += target - prev
         prev = target
-    return out
+    return out + np.cumsum(settled)[:-1]
 
 
 def _smooth_noise(n: int, rate: float, std: float, tau: float, rng: np.random.Generator) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 from mario_fg.data.recording import MagStream
 from mario_fg.sim.config import MagConfig, SiteConfig
 from mario_fg.sim.imu import sample_times
-from mario_fg.sim.trajectory import DeviceTrajectory
+from mario_fg.sim.trajectory import DeviceTrajectory, rotate_inverse
 
 
 def earth_field(site: SiteConfig) -> np.ndarray:
@@ -76,7 +76,7 @@ def simulate_magnetometer(
     dipoles: Dipoles | None = None,
 ) -> tuple[MagStream, dict]:
     """10 Hz magnetometer in its sensor frame S (uT); returns the stream and the drawn errors."""
-    t = sample_times(traj.t1 - traj.t0, cfg.rate_hz, rng, 0.0)
+    t = sample_times(traj.t1 - traj.t0, cfg.rate_hz, rng)
     p_b, R_W_B = traj.pose(t + traj.t0)
     R_W_S = R_W_B @ T_B_S[:3, :3]
     p_s = p_b + R_W_B @ T_B_S[:3, 3]
@@ -89,8 +89,12 @@ def simulate_magnetometer(
         hard = rng.normal(0.0, cfg.hard_iron_std, 3)
         a = rng.normal(0.0, cfg.soft_iron_std, (3, 3))
         soft = np.eye(3) + 0.5 * (a + a.T)
-    m = np.einsum("nji,nj->ni", R_W_S, field_w) @ soft.T + hard
+    m = rotate_inverse(R_W_S, field_w) @ soft.T + hard
     if not noise_free:
         m = m + rng.normal(0.0, cfg.noise_std, m.shape)
     stream = MagStream(name="mag0", t=t, field=m, T_B_S=T_B_S.copy(), noise_std=None if noise_free else cfg.noise_std)
-    return stream, {"hard_iron_ut": hard.tolist(), "soft_iron": soft.tolist(), "dipoles": 0 if dipoles is None else len(dipoles.pos)}
+    return stream, {
+        "hard_iron_ut": hard.tolist(),
+        "soft_iron": soft.tolist(),
+        "dipoles": 0 if dipoles is None else len(dipoles.pos),
+    }

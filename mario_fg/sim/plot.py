@@ -22,6 +22,17 @@ def leg_angles(joint_rot: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
+def _longest_run_start(t: np.ndarray, mask: np.ndarray, window_s: float) -> float:
+    """Start time of a ``window_s`` window centred in the longest run of ``mask`` (else t[0])."""
+    if not mask.any():
+        return float(t[0])
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    starts, ends = edges[::2], edges[1::2]
+    k = int(np.argmax(ends - starts))
+    mid = 0.5 * (t[starts[k]] + t[ends[k] - 1])
+    return float(max(t[0], mid - 0.5 * window_s))
+
+
 def plot_recording(rec: Recording, path: str | os.PathLike, window_s: float = 6.0) -> None:
     """Write a 2x2 overview PNG: top-down path by activity, altitude (truth and barometer),
     hip/knee flexion over a walking window, activity timeline."""
@@ -62,8 +73,7 @@ def plot_recording(rec: Recording, path: str | os.PathLike, window_s: float = 6.
     ang = leg_angles(lb.joint_rot)
     act_lb = gt.activity[np.searchsorted(gt.t, lb.t).clip(0, len(gt.t) - 1)]
     walk = names.index("walk") if "walk" in names else 0
-    idx = np.flatnonzero(act_lb == walk)
-    t0 = lb.t[idx[len(idx) // 2]] if len(idx) else lb.t[0]
+    t0 = _longest_run_start(lb.t, act_lb == walk, window_s)
     m = (lb.t >= t0) & (lb.t < t0 + window_s)
     for key, style in (("left_hip", "-"), ("right_hip", "--"), ("left_knee", "-"), ("right_knee", "--")):
         ax[1, 0].plot(lb.t[m], np.rad2deg(ang[key][m]), style, label=key.replace("_", " "))
@@ -78,7 +88,9 @@ def plot_recording(rec: Recording, path: str | os.PathLike, window_s: float = 6.
     ax[1, 1].set_xlabel("t [s]")
     ax[1, 1].set_title("activity schedule")
     meta = rec.metadata
-    fig.suptitle(f"simulated '{meta.get('scenario', '?')}' recording, seed {meta.get('seed', '?')}, {rec.duration:.0f} s")
+    fig.suptitle(
+        f"simulated '{meta.get('scenario', '?')}' recording, seed {meta.get('seed', '?')}, {rec.duration:.0f} s"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+from tqdm import tqdm
 
 from mario_fg.data.recording import GroundTruth, LowerBodyPose, Recording
 from mario_fg.geometry import wxyz_from_rotation
@@ -32,11 +33,19 @@ class Simulation:
     trajectory: DeviceTrajectory
 
 
-def _quat_wxyz(R: np.ndarray) -> np.ndarray:
-    return wxyz_from_rotation(Rotation.from_matrix(R.reshape(-1, 3, 3))).reshape(R.shape[:-2] + (4,))
+def _joint_quaternions(local_rot: np.ndarray) -> np.ndarray:
+    """(M,9,4) wxyz from (M,9,3,3) local rotations; the toe joints (4, 8) are the identity."""
+    q = np.zeros(local_rot.shape[:2] + (4,))
+    q[:, :, 0] = 1.0
+    moving = [0, 1, 2, 3, 5, 6, 7]
+    sub = local_rot[:, moving].reshape(-1, 3, 3)
+    q[:, moving] = wxyz_from_rotation(Rotation.from_matrix(sub)).reshape(len(local_rot), len(moving), 4)
+    return q
 
 
-def sensors_on_trajectory(traj: DeviceTrajectory, cfg: SimConfig, rng: np.random.Generator, path_xyz: np.ndarray) -> tuple[dict, dict]:
+def sensors_on_trajectory(
+    traj: DeviceTrajectory, cfg: SimConfig, rng: np.random.Generator, path_xyz: np.ndarray
+) -> tuple[dict, dict]:
     """All four sensor streams along ``traj`` (keys imu, imu2, mag, baro) and their drawn errors."""
     ext = sensor_extrinsics()
     span = traj.t1 - traj.t0
@@ -63,30 +72,37 @@ def site_metadata(cfg: SimConfig) -> dict:
     }
 
 
-def simulate(cfg: SimConfig) -> Simulation:
-    """Run the simulator (deterministic for a given config, seed included)."""
+def simulate(cfg: SimConfig, progress: bool = False) -> Simulation:
+    """Run the simulator (deterministic for a given config, seed included).
+
+    ``progress`` shows a tqdm bar over the stages (body, head, sensors, ground truth).
+    """
+    bar = tqdm(total=4, desc="simulate", unit="stage", disable=not progress)
     subject_id = cfg.seed if cfg.subject_id is None else cfg.subject_id
     subject = sample_subject(subject_id)
     rng = np.random.default_rng([cfg.seed, subject_id])
     schedule = make_schedule(cfg.scenario, cfg.duration, subject, rng)
     yaw0 = float(rng.uniform(-np.pi, np.pi))
     body = simulate_lower_body(schedule, subject, cfg.kin_rate_hz, cfg.duration, yaw0)
+    bar.update()
     cpf, angles = head_motion(body, subject, rng, cfg.kin_rate_hz)
     traj = DeviceTrajectory(body.t, cpf, angles)
+    bar.update()
 
     streams, errors = sensors_on_trajectory(traj, cfg, rng, body.pelvis)
+    bar.update()
     t_gt = np.arange(int(np.floor(cfg.duration * cfg.gt_rate_hz)) + 1) / cfg.gt_rate_hz
     t_gt = t_gt[t_gt <= traj.t1]
-    p, _ = traj.pose(t_gt)
-    q = traj.quaternion(t_gt)
-    v = traj.velocity(t_gt)
+    p, q, v = traj.states(t_gt)
     activity = body.activity[np.minimum(np.rint(t_gt * cfg.kin_rate_hz).astype(np.int64), len(body.t) - 1)]
 
     step = max(1, int(round(cfg.kin_rate_hz / cfg.lower_body_rate_hz)))
-    lb = LowerBodyPose(t=body.t[::step], joint_pos=body.joints[::step].copy(), joint_rot=_quat_wxyz(body.local_rot[::step]))
-    gt = GroundTruth(
-        t=t_gt, p=p, q=q, v=v, lower_body=lb, activity=activity, activity_names=ACTIVITY_NAMES
+    lb = LowerBodyPose(
+        t=body.t[::step], joint_pos=body.joints[::step].copy(), joint_rot=_joint_quaternions(body.local_rot[::step])
     )
+    bar.update()
+    bar.close()
+    gt = GroundTruth(t=t_gt, p=p, q=q, v=v, lower_body=lb, activity=activity, activity_names=ACTIVITY_NAMES)
     metadata = {
         "source": "mario_fg.sim",
         "scenario": cfg.scenario,
@@ -104,9 +120,9 @@ def simulate(cfg: SimConfig) -> Simulation:
     return Simulation(recording=rec, subject=subject, schedule=schedule, body=body, trajectory=traj)
 
 
-def simulate_recording(cfg: SimConfig | None = None) -> Recording:
+def simulate_recording(cfg: SimConfig | None = None, progress: bool = False) -> Recording:
     """A simulated :class:`Recording` (default config: 60 s ``walk``, seed 0)."""
-    return simulate(cfg or SimConfig()).recording
+    return simulate(cfg or SimConfig(), progress).recording
 
 
 def default_recording(duration: float = 60.0, seed: int = 0, scenario: str = "walk") -> Recording:

@@ -40,27 +40,28 @@ def cpf_rotation(yaw: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> np.nda
     return R
 
 
-def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
-    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2],
-        axis=-1,
-    )
+def rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R @ v for stacks (N,3,3) and (N,3)."""
+    return np.einsum("nij,nj->ni", R, v)
 
 
-Q0_W_CPF = np.array([0.5, 0.5, 0.5, 0.5])
-"""Quaternion (w, x, y, z) of ``R0_W_CPF``."""
+def rotate_inverse(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R^T @ v for stacks (N,3,3) and (N,3)."""
+    return np.einsum("nji,nj->ni", R, v)
 
 
 def cpf_quaternion(yaw: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> np.ndarray:
-    """q_W_B (..., 4) (w, x, y, z), w >= 0, of :func:`cpf_rotation`."""
-    z = np.zeros_like(yaw)
-    qz = np.stack([np.cos(yaw / 2), z, z, np.sin(yaw / 2)], axis=-1)
-    qy = np.stack([np.cos(pitch / 2), z, np.sin(pitch / 2), z], axis=-1)
-    qx = np.stack([np.cos(roll / 2), np.sin(roll / 2), z, z], axis=-1)
-    q = _qmul(_qmul(_qmul(qz, qy), qx), Q0_W_CPF)
+    """q_W_B (..., 4) (w, x, y, z), w >= 0, of :func:`cpf_rotation` (closed form)."""
+    cy, sy = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
+    cp, sp = np.cos(0.5 * pitch), np.sin(0.5 * pitch)
+    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    # Rz(yaw) Ry(pitch) Rx(roll) ...
+    w = cy * cp * cr + sy * sp * sr
+    x = cy * cp * sr - sy * sp * cr
+    y = cy * sp * cr + sy * cp * sr
+    z = sy * cp * cr - cy * sp * sr
+    # ... times R0_W_CPF, whose quaternion is (1/2, 1/2, 1/2, 1/2)
+    q = 0.5 * np.stack([w - x - y - z, w + x + y - z, w - x + y + z, w + x - y + z], axis=-1)
     return np.where(q[..., :1] < 0, -q, q)
 
 
@@ -132,6 +133,12 @@ class DeviceTrajectory:
         omega, alpha = body_rates(ang, dx[:, 3:], ddx[:, 3:])
         R = cpf_rotation(ang[:, 0], ang[:, 1], ang[:, 2])
         return Kinematics(t=t, p=x[:, :3], v=dx[:, :3], a=ddx[:, :3], R=R, omega=omega, alpha=alpha)
+
+    def states(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions (N,3) m, q_W_B (N,4) wxyz and velocities (N,3) m/s in W (ground truth)."""
+        t = np.asarray(t, dtype=np.float64)
+        x = self._spline(t)
+        return x[:, :3], cpf_quaternion(x[:, 3], x[:, 4], x[:, 5]), self._d1(t)[:, :3]
 
     def quaternion(self, t: np.ndarray) -> np.ndarray:
         """q_W_B (N,4) as (w, x, y, z), w >= 0, in closed form from the interpolated angles."""

@@ -77,10 +77,9 @@ def virtual_recording(traj: DeviceTrajectory, cfg: SimConfig | None = None, sour
     cfg = cfg or SimConfig()
     rng = np.random.default_rng([cfg.seed, 0x71])
     t_gt = np.arange(0.0, traj.t1 - traj.t0, 1.0 / cfg.gt_rate_hz)
-    p, _ = traj.pose(t_gt + traj.t0)
+    p, q, v = traj.states(t_gt + traj.t0)
     streams, errors = sensors_on_trajectory(traj, cfg, rng, p[:: max(1, len(p) // 2000)])
-    v = traj.velocity(t_gt + traj.t0)
-    gt = GroundTruth(t=t_gt, p=p, q=traj.quaternion(t_gt + traj.t0), v=v)
+    gt = GroundTruth(t=t_gt, p=p, q=q, v=v)
     meta = {
         "source": f"mario_fg.sim.virtual ({source})",
         "seed": cfg.seed,
