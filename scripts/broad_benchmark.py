@@ -29,7 +29,7 @@ import numpy as np
 from mario_fg.atomic import write_text_atomic
 from mario_fg.data.broad import BroadTrial, load_broad_trial
 from mario_fg.orient import OrientConfig, broad_rmse, smooth_orientation
-from mario_fg.orient.metrics import quat_mul
+from mario_fg.geometry import quat_multiply
 from mario_fg.paths import data_root
 
 METRICS = ("total", "heading", "inclination")
@@ -78,7 +78,7 @@ def run_fusion(trial: BroadTrial) -> np.ndarray:
         ahrs.update(bias.update(gyr_dps[i]), acc_g[i], trial.mag[i])
         q[i] = ahrs.get_quaternion()
     nwu_to_enu = np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])
-    return quat_mul(nwu_to_enu, q)
+    return quat_multiply(nwu_to_enu, q)
 
 
 NOTES = """

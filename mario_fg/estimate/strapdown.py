@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.errors import InputError
-from mario_fg.geometry import GRAVITY_W, rotation_from_wxyz, wxyz_from_rotation
+from mario_fg.geometry import GRAVITY_W, quat_multiply, rotation_from_wxyz, wxyz_from_rotation
 
 STATIC_ALIGNMENT_S = 0.5
 
@@ -32,21 +32,6 @@ class NavState:
     q: np.ndarray
     p: np.ndarray
     v: np.ndarray
-
-
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of (..., 4) wxyz quaternions."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
 
 
 def cumulative_quat_product(dq: np.ndarray) -> np.ndarray:

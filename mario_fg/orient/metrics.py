@@ -9,27 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of (..., 4) w,x,y,z quaternions."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+from mario_fg.geometry import quat_multiply
 
 
 def error_angles(q_est: np.ndarray, q_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-sample total, heading and inclination errors (rad) of (N,4) w,x,y,z quaternions."""
     q_est = q_est / np.linalg.norm(q_est, axis=-1, keepdims=True)
     q_ref = q_ref / np.linalg.norm(q_ref, axis=-1, keepdims=True)
-    e = quat_mul(q_est, q_ref * np.array([1.0, -1.0, -1.0, -1.0]))
+    e = quat_multiply(q_est, q_ref * np.array([1.0, -1.0, -1.0, -1.0]))
     e /= np.linalg.norm(e, axis=-1, keepdims=True)
     w, z = e[..., 0], e[..., 3]
     total = 2 * np.arccos(np.clip(np.abs(w), 0.0, 1.0))
