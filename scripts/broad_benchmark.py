@@ -28,8 +28,8 @@ import numpy as np
 
 from mario_fg.atomic import write_text_atomic
 from mario_fg.data.broad import BroadTrial, load_broad_trial
-from mario_fg.orient import OrientConfig, broad_rmse, smooth_orientation
 from mario_fg.geometry import quat_multiply
+from mario_fg.orient import OrientConfig, broad_rmse, smooth_orientation
 from mario_fg.paths import data_root
 
 METRICS = ("total", "heading", "inclination")

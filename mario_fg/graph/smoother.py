@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import gtsam
 import numpy as np
-from scipy.spatial.transform import Rotation
 from gtsam.symbol_shorthand import B, C, V, X
+from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
 from mario_fg.data.recording import Recording

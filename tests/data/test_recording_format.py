@@ -5,8 +5,8 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
-
 from synthetic import make_recording
+
 from mario_fg.data import load_recording, save_recording
 from mario_fg.data.h5format import FORMAT_VERSION
 from mario_fg.errors import InputError
