@@ -21,6 +21,8 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "mario_fg.commands.estimate",
     "mario_fg.commands.demo",
     "mario_fg.commands.orient",
+    "mario_fg.commands.train",
+    "mario_fg.commands.models",
 )
 
 

@@ -1,0 +1,86 @@
+"""Dataclass configurations of the data pipeline and of training (saved in every checkpoint)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from mario_fg.nets.config import ModelConfig
+from mario_fg.train.features import Augment
+
+CACHE_ENV_VAR = "MARIO_FG_CACHE"
+
+WINDOWS: dict[str, tuple[int, int]] = {"tlio": (200, 20), "eqnio": (200, 20), "ronin": (200, 20), "airio": (1000, 100), "posenet": (200, 50)}
+"""Default (window length, stride) in 200 Hz samples per model. DESIGN.md: 200 samples for
+TLIO / EqNIO / RoNIN (the paper strides 10-100; 20 here), 1000 / 100 for AirIO."""
+
+
+def default_cache_dir() -> Path:
+    """``$MARIO_FG_CACHE`` or ``~/.cache/mario-fg`` (never inside the repository)."""
+    env = os.environ.get(CACHE_ENV_VAR)
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "mario-fg"
+
+
+@dataclass
+class DataConfig:
+    """Where recordings come from and how windows are cut.
+
+    ``root``: a folder with ``train_list.txt`` / ``val_list.txt`` / ``test_list.txt`` of
+    recordings (``<entry>.h5``), e.g. ``mario-fg simulate --benchmark``; if empty, the simulated
+    benchmark described by ``sim_*`` is generated into the cache. ``train_orientation`` /
+    ``eval_orientation``: attitude source for training and for validation / test inputs
+    (``gt``, ``orient``, ``gyro``; see :mod:`mario_fg.train.features`).
+    """
+
+    root: str = ""
+    cache_dir: str = ""
+    sim_subjects: int = 10
+    sim_recordings_per_subject: int = 1
+    sim_duration: float = 120.0
+    sim_seed: int = 0
+    window: int = 0
+    stride: int = 0
+    train_orientation: str = "gt"
+    eval_orientation: str = "orient"
+    remove_gravity: bool = True
+    augment: Augment = field(default_factory=Augment)
+    max_recordings: int = 0
+
+    def resolved_cache(self) -> Path:
+        return Path(self.cache_dir).expanduser() if self.cache_dir else default_cache_dir()
+
+    def window_stride(self, arch: str) -> tuple[int, int]:
+        w, s = WINDOWS[arch]
+        return self.window or w, self.stride or s
+
+
+@dataclass
+class TrainConfig:
+    """One training run. ``nll_from_epoch``: epochs of MSE warm-up before the Gaussian NLL
+    (TLIO / EqNIO / RoNIN); ``posenet``: frozen PoseNet checkpoint (path or shipped name) for
+    sensor sets with pose; ``device``: ``auto`` = CUDA when available, else CPU."""
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    out: str = "runs/default"
+    epochs: int = 10
+    batch_size: int = 64
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    nll_from_epoch: int = 1
+    seed: int = 0
+    device: str = "auto"
+    posenet: str = ""
+    threads: int = 1
+    max_train_windows: int = 0
+    progress: bool = True
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> TrainConfig:
+        data = dict(d["data"])
+        data["augment"] = Augment(**data["augment"])
+        return TrainConfig(**{**d, "model": ModelConfig(**d["model"]), "data": DataConfig(**data)})

@@ -1,0 +1,221 @@
+"""Per-recording network streams and per-window inputs/targets (numpy, 200 Hz).
+
+Frames (docs/conventions.md): W world (Z up), B body = CPF (+X left, +Y up, +Z forward),
+heading frame H(t) = R_z(theta(t)), theta the azimuth of the CPF forward axis (x forward
+horizontal, y left, z up: ``factors.heading.heading_frame``).
+
+Orientation source (``orientation``): ``"gt"`` (ground truth, training as in the paper),
+``"orient"`` (the IMU + magnetometer smoother of :mod:`mario_fg.orient`) or ``"gyro"`` (gyro
+integration from the true initial attitude). Estimated attitudes are re-expressed in W by the
+first sample (R <- R_gt(0) R_est(0)^T R_est), i.e. the estimate starts from the true initial
+state, as the trajectory metrics assume. Every input that needs an attitude (gravity removal,
+heading frame, magnetometer tilt compensation, AirIO attitude, PoseNet up vector) takes it
+from this source; targets always come from ground truth.
+
+Windows of length L start at sample s:
+* tlio / eqnio: inputs s..s+L-1 in H(s-1), target d = R_z(theta_{s-1})^T (p_{s+L-1} - p_{s-1})
+  (m), the displacement over exactly L / 200 s between the states before and at the end of the
+  window, in the heading frame of the first state: ``factors.learned.displacement_factor``.
+* ronin: inputs in H(s+L-1), target R_z(theta)^T v at the last sample (m/s): the
+  ``heading_velocity_factor``.
+* airio: body-frame inputs + attitude so(3) log, target R^T v (m/s, ``body_velocity_factor``)
+  at samples s, s+9, s+18, ... (the centres of the CNN's output steps).
+* posenet: per-sample targets; joint positions R_z(theta_t)^T (J_t - p_t) (m, relative to the
+  device, heading frame of the device), rotations in 6D (columns): pelvis R_z(theta_t)^T
+  R_W_pelvis, other joints relative to their parent.
+
+Input channels: imu = gyro (rad/s) then accel (m/s^2, gravity removed unless
+``remove_gravity=False``), 3 each; airio's imu adds the attitude log (rad), eqnio's the device
+forward axis (CPF +Z) in the window frame, an equivariant vector for its frame; imu2 likewise for the
+secondary IMU; baro = vertical velocity (m/s, ISA altitude smoothed and differentiated);
+mag = (sin, cos) of the magnetometer heading change since the reference sample (CCW, rad);
+pose = PoseNet input: body gyro, body specific force (gravity kept), world up in B.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mario_fg.data.recording import Recording
+from mario_fg.data.resample import resample
+from mario_fg.estimate.strapdown import cumulative_quat_product, quat_multiply
+from mario_fg.geometry import (
+    GRAVITY_W,
+    heading,
+    rot_z,
+    rotation_from_wxyz,
+    wxyz_from_rotation,
+)
+from mario_fg.preprocess.baro import baro_altitude_velocity
+from mario_fg.preprocess.mag import mag_heading
+
+ORIENTATIONS: tuple[str, ...] = ("gt", "orient", "gyro")
+RATE_HZ = 200.0
+AIRIO_STEP = 9
+"""AirIO's two stride-3 convolutions: one output per 9 input samples."""
+
+
+@dataclass
+class Augment:
+    """Training augmentation (TLIO's): yaw uniform in [-yaw_range, yaw_range] (rad, TLIO: pi), per-axis
+    bias shift uniform in [-accel_bias, accel_bias] (m/s^2) and [-gyro_bias, gyro_bias] (rad/s),
+    gravity tilt up to tilt_deg (deg) about a random horizontal axis."""
+
+    yaw_range: float = float(np.pi)
+    accel_bias: float = 0.2
+    gyro_bias: float = 0.05
+    tilt_deg: float = 5.0
+
+
+@dataclass
+class Streams:
+    """One recording on the 200 Hz grid: sensor data in B, attitudes (N,3,3), truth in W."""
+
+    gyro: np.ndarray
+    accel: np.ndarray
+    gyro2: np.ndarray
+    accel2: np.ndarray
+    baro_vz: np.ndarray
+    mag_heading: np.ndarray
+    R: np.ndarray
+    R_gt: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    joint_pos: np.ndarray
+    joint_rot: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.gyro)
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return dict(self.__dict__)
+
+
+def gyro_attitude(t: np.ndarray, gyro_B: np.ndarray, q0: np.ndarray) -> np.ndarray:
+    """(N,4) wxyz q_W_B from integrating body rates (midpoint rule) from ``q0``."""
+    w = 0.5 * (gyro_B[:-1] + gyro_B[1:]) * np.diff(t)[:, None]
+    dq = wxyz_from_rotation(Rotation.from_rotvec(w))
+    q = np.empty((len(t), 4))
+    q[0] = q0
+    q[1:] = quat_multiply(q0, cumulative_quat_product(dq))
+    return q
+
+
+def estimated_attitude(source: str, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, mag: np.ndarray | None, q_gt: np.ndarray) -> np.ndarray:
+    """(N,3,3) R_W_B from ``source`` (see module docstring), anchored to the true first attitude."""
+    if source == "gt":
+        return rotation_from_wxyz(q_gt).as_matrix()
+    if source == "gyro":
+        return rotation_from_wxyz(gyro_attitude(t, gyro, q_gt[0])).as_matrix()
+    if source == "orient":
+        from mario_fg.orient import estimate_orientation
+
+        if mag is None:
+            raise ValueError("orientation 'orient' needs the magnetometer")
+        R = rotation_from_wxyz(estimate_orientation(t, gyro, accel, mag)).as_matrix()
+        anchor = rotation_from_wxyz(q_gt[0]).as_matrix() @ R[0].T
+        return anchor @ R
+    raise ValueError(f"unknown orientation source {source!r} (choose from {', '.join(ORIENTATIONS)})")
+
+
+def recording_streams(rec: Recording, orientation: str) -> Streams:
+    """Resample ``rec`` to 200 Hz and compute every stream the networks use (needs ground truth)."""
+    rs = resample(rec, RATE_HZ)
+    if rs.gt_q is None or rs.gt_v is None:
+        raise ValueError("network data needs ground-truth poses and velocities")
+    R_gt = rotation_from_wxyz(rs.gt_q).as_matrix()
+    R = estimated_attitude(orientation, rs.t, rs.imu.gyro, rs.imu.accel, rs.mag, rs.gt_q)
+    n = len(rs.t)
+    imu2 = rs.imu2 if rs.imu2 is not None else rs.imu
+    vz = baro_altitude_velocity(rs.t, rs.pressure)[1] if rs.pressure is not None else np.zeros(n)
+    up_B = R[:, 2, :]
+    psi = mag_heading(rs.mag, up_B) if rs.mag is not None else np.zeros(n)
+    lb = rs.lower_body
+    jp = lb.joint_pos if lb is not None else np.zeros((n, 9, 3))
+    jr = lb.joint_rot if lb is not None else np.tile([1.0, 0, 0, 0], (n, 9, 1))
+    return Streams(
+        gyro=rs.imu.gyro, accel=rs.imu.accel, gyro2=imu2.gyro, accel2=imu2.accel, baro_vz=vz, mag_heading=psi,
+        R=R, R_gt=R_gt, p=rs.gt_p, v=rs.gt_v, joint_pos=jp, joint_rot=jr,
+    )
+
+
+def _tilt(rng: np.random.Generator, max_deg: float) -> np.ndarray:
+    axis = rng.uniform(0.0, 2 * np.pi)
+    ang = np.radians(max_deg) * rng.uniform(0.0, 1.0)
+    return Rotation.from_rotvec(ang * np.array([np.cos(axis), np.sin(axis), 0.0])).as_matrix()
+
+
+def _sixd(R: np.ndarray) -> np.ndarray:
+    return np.concatenate([R[..., :, 0], R[..., :, 1]], axis=-1)
+
+
+def pose_targets(st: Streams, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """PoseNet targets at samples ``idx``: joint positions (L,9,3) m and 6D rotations (L,9,6)."""
+    Ht = rot_z(heading(st.R_gt[idx]))
+    pos = np.einsum("lji,lkj->lki", Ht, st.joint_pos[idx] - st.p[idx, None, :])
+    R = rotation_from_wxyz(st.joint_rot[idx].reshape(-1, 4)).as_matrix().reshape(len(idx), 9, 3, 3)
+    R[:, 0] = np.swapaxes(Ht, 1, 2) @ R[:, 0]
+    return pos, _sixd(R)
+
+
+def window(
+    st: Streams,
+    arch: str,
+    start: int,
+    length: int,
+    remove_gravity: bool = True,
+    rng: np.random.Generator | None = None,
+    aug: Augment | None = None,
+) -> tuple[dict[str, np.ndarray], np.ndarray | dict[str, np.ndarray]]:
+    """Inputs {stream: (C, L) float32} and target of the window of ``length`` samples at ``start``.
+
+    With ``rng`` and ``aug`` the window is augmented (training). Targets: (3,) for tlio/eqnio/ronin,
+    (L // 9 + 1, 3) for airio, {"pos": (L,9,3), "rot6d": (L,9,6)} for posenet.
+    """
+    idx = np.arange(start, start + length)
+    R = st.R[idx]
+    bg = np.zeros((2, 3))
+    ba = np.zeros((2, 3))
+    yaw = 0.0
+    if rng is not None and aug is not None:
+        if aug.tilt_deg > 0:
+            R = _tilt(rng, aug.tilt_deg) @ R
+        bg = rng.uniform(-aug.gyro_bias, aug.gyro_bias, (2, 3))
+        ba = rng.uniform(-aug.accel_bias, aug.accel_bias, (2, 3))
+        if aug.yaw_range > 0:
+            yaw = rng.uniform(-aug.yaw_range, aug.yaw_range)
+    g1, a1 = st.gyro[idx] + bg[0], st.accel[idx] + ba[0]
+    g2, a2 = st.gyro2[idx] + bg[1], st.accel2[idx] + ba[1]
+    out: dict[str, np.ndarray] = {}
+    up_B = R[:, 2, :]
+    out["pose"] = np.concatenate([g1, a1, up_B], axis=1).T
+    out["baro"] = st.baro_vz[idx][None]
+    g_B = np.einsum("lji,j->li", R, GRAVITY_W)
+    if arch == "posenet":
+        pos, rot6d = pose_targets(st, idx)
+        return {"pose": out["pose"].astype(np.float32)}, {"pos": pos.astype(np.float32), "rot6d": rot6d.astype(np.float32)}
+    ref = {"tlio": start - 1, "eqnio": start - 1, "ronin": start + length - 1, "airio": start}[arch]
+    if ref < 0:
+        raise ValueError(f"{arch} windows need a sample before the window: start must be >= 1")
+    dpsi = -(st.mag_heading[idx] - st.mag_heading[ref])
+    out["mag"] = np.stack([np.sin(dpsi), np.cos(dpsi)])
+    if remove_gravity:
+        a1, a2 = a1 + g_B, a2 + g_B
+    if arch == "airio":
+        att = Rotation.from_matrix(rot_z(yaw) @ R).as_rotvec()
+        out["imu"] = np.concatenate([g1, a1, att], axis=1).T
+        out["imu2"] = np.concatenate([g2, a2], axis=1).T
+        sub = idx[::AIRIO_STEP]
+        target = np.einsum("lji,lj->li", st.R_gt[sub], st.v[sub])
+    else:
+        M = rot_z(yaw) @ rot_z(heading(st.R[ref])).T @ R
+        out["imu"] = np.concatenate([np.einsum("lij,lj->li", M, g1), np.einsum("lij,lj->li", M, a1)], axis=1).T
+        if arch == "eqnio":
+            out["imu"] = np.concatenate([out["imu"], M[:, :, 2].T])
+        out["imu2"] = np.concatenate([np.einsum("lij,lj->li", M, g2), np.einsum("lij,lj->li", M, a2)], axis=1).T
+        H = rot_z(yaw) @ rot_z(heading(st.R_gt[ref])).T
+        target = H @ (st.p[start + length - 1] - st.p[ref]) if arch in ("tlio", "eqnio") else H @ st.v[ref]
+    return {k: v.astype(np.float32) for k, v in out.items()}, target.astype(np.float32)

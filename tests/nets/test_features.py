@@ -1,0 +1,65 @@
+"""Window inputs and targets: frames, yaw augmentation, gravity switch, cache."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mario_fg.geometry import heading, rot_z
+from mario_fg.train.dataset import WindowDataset, cached_streams, split_files
+from mario_fg.train.features import Augment, window
+
+
+def test_tlio_target_is_displacement_in_first_heading_frame(tiny_streams) -> None:
+    st = tiny_streams[0]
+    s, n = 500, 200
+    _, d = window(st, "tlio", s, n)
+    expect = rot_z(heading(st.R_gt[s - 1])).T @ (st.p[s + n - 1] - st.p[s - 1])
+    assert np.allclose(d, expect, atol=1e-5)
+
+
+def test_walking_moves_forward_in_heading_and_body_frames(tiny_streams) -> None:
+    """Heading frame x = forward: a walk's 1 s displacements point along +x; AirIO's along body +Z."""
+    st = tiny_streams[0]
+    d = np.array([window(st, "tlio", s, 200)[1] for s in range(400, len(st) - 200, 200)])
+    assert np.median(d[:, 0]) > 0.3 and np.median(np.abs(d[:, 1])) < 0.5 * np.median(d[:, 0])
+    v = window(st, "airio", len(st) - 1000, 1000)[1]
+    assert np.median(v[:, 2]) > 0.3
+
+
+def test_yaw_augmentation_rotates_inputs_and_target_together(tiny_streams) -> None:
+    st = tiny_streams[0]
+    aug = Augment(yaw_range=np.pi, accel_bias=0.0, gyro_bias=0.0, tilt_deg=0.0)
+    rng = np.random.default_rng(5)
+    ref = np.random.default_rng(5)
+    ref.uniform(0, 0, (2, 3)), ref.uniform(0, 0, (2, 3))
+    yaw = ref.uniform(-np.pi, np.pi)
+    x0, y0 = window(st, "ronin", 300, 200)
+    x1, y1 = window(st, "ronin", 300, 200, rng=rng, aug=aug)
+    R = rot_z(yaw)
+    assert np.allclose(x1["imu"][3:], R @ x0["imu"][3:], atol=1e-4)
+    assert np.allclose(y1, R @ y0, atol=1e-5)
+    assert np.allclose(x1["pose"], x0["pose"])
+
+
+def test_gravity_switch(tiny_streams) -> None:
+    st = tiny_streams[0]
+    with_g, _ = window(st, "tlio", 300, 200, remove_gravity=False)
+    without, _ = window(st, "tlio", 300, 200, remove_gravity=True)
+    assert abs(with_g["imu"][5].mean() - 9.81) < 0.3 and abs(without["imu"][5].mean()) < 0.3
+
+
+def test_dataset_is_deterministic_per_epoch(tiny_streams) -> None:
+    ds = WindowDataset(tiny_streams, "tlio", "all", 200, 50, augment=Augment(), seed=1)
+    a = ds[3][0]["imu"]
+    assert np.array_equal(a, ds[3][0]["imu"])
+    ds.set_epoch(1)
+    assert not np.array_equal(a, ds[3][0]["imu"])
+    assert set(ds[0][0]) == {"imu", "imu2", "baro", "mag", "pose"}
+
+
+def test_streams_cache_round_trip(tiny_bench, tmp_path) -> None:
+    f = split_files(tiny_bench, "val")[0]
+    a = cached_streams(f, "gyro", tmp_path)
+    assert len(list((tmp_path / "streams").glob("*.npz"))) == 1
+    b = cached_streams(f, "gyro", tmp_path)
+    assert np.array_equal(a.R, b.R) and np.array_equal(a.p, b.p)

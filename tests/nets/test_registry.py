@@ -1,0 +1,36 @@
+"""Shipped weights: the index matches the files, every model loads and runs, a few MB in total."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from mario_fg.nets import list_models, load_model
+from mario_fg.nets.models import SENSOR_SETS, stream_channels
+from mario_fg.nets.registry import WEIGHTS_DIR, shipped_index
+from mario_fg.train.config import WINDOWS
+
+
+def test_index_matches_files_and_size() -> None:
+    index = shipped_index()
+    files = sorted(p.name for p in WEIGHTS_DIR.glob("*.pt"))
+    assert files == sorted(r["file"] for r in index.values())
+    assert sum((WEIGHTS_DIR / f).stat().st_size for f in files) < 10e6
+    for rec in index.values():
+        assert {"command", "seed", "data", "validation"} <= set(rec)
+
+
+@pytest.mark.parametrize("name", list_models())
+def test_shipped_model_loads_and_runs(name: str) -> None:
+    model = load_model(name)
+    arch = shipped_index()[name]["arch"]
+    ch = stream_channels(arch)
+    keys = ("pose",) if arch == "posenet" else SENSOR_SETS[shipped_index()[name]["sensors"]]
+    with torch.no_grad():
+        out = model({k: torch.zeros(1, ch[k], WINDOWS[arch][0]) for k in keys})
+    assert all(torch.isfinite(v).all() for v in out.values())
+
+
+def test_unknown_model_is_reported() -> None:
+    with pytest.raises(FileNotFoundError, match="no model"):
+        load_model("no-such-model")
