@@ -34,6 +34,11 @@ class OrientConfig:
 
     rest_acc_std_max: float = 0.1
     """... and the 1 s moving std of |a| is below this, m/s²."""
+    rest_min_s: float = 2.0
+    """The at-rest bias estimate needs at least this much rest in total, s. A worn head's brief
+    near-stills (sway below ``rest_gyro_max``) gave a bias 0.02 rad/s off on a simulated walk,
+    which the tight rest prior then locked in (tilt diverged); below this the bias starts at 0
+    with ``gyro_bias_sigma`` and the graph estimates it."""
 
     acc_window_s: float = 0.05
     """Length of the window over which the world-frame specific force is averaged for each
@@ -91,6 +96,7 @@ class OrientConfig:
             "gyro_bias_rest_sigma",
             "acc_sigma",
             "mag_sigma",
+            "rest_min_s",
         )
         for name in positive:
             if not getattr(self, name) > 0:

@@ -31,9 +31,6 @@ from mario_fg.orient.measurements import (
     rest_mask,
 )
 
-_MIN_REST_SAMPLES = 50
-
-
 @dataclass(frozen=True)
 class OrientationResult:
     """Smoother output (W = ENU, B = IMU frame).
@@ -92,7 +89,7 @@ def smooth_orientation(
     rate = 1.0 / float(np.median(dt[:-1]))
 
     rest = rest_mask(gyr, acc, rate, cfg.rest_gyro_max, cfg.rest_acc_std_max)
-    if rest.sum() >= _MIN_REST_SAMPLES:
+    if rest.sum() >= max(round(cfg.rest_min_s * rate), 1):
         bias0 = gyr[rest].mean(axis=0)
         bias_sigma = cfg.gyro_bias_rest_sigma
         gravity = float(np.median(np.linalg.norm(acc[rest], axis=1)))

@@ -91,3 +91,20 @@ def test_real_broad_slice(shared_data):
     m = broad_rmse(q, tr.opt_quat[:n], tr.movement[:n])
     assert m["total"] < 1.5
     assert m["inclination"] < 1.0
+
+
+def test_worn_head_walk_keeps_tilt_despite_brief_near_stills():
+    """Regression: 0.27 s of head sway under the rest threshold once gave a bias 0.02 rad/s off,
+    locked in by the rest prior, and the tilt diverged to 180 deg on this simulated walk."""
+    from mario_fg.data.resample import resample
+    from mario_fg.geometry import rotation_from_wxyz
+    from mario_fg.orient import estimate_orientation
+    from mario_fg.sim import SimConfig, simulate_recording
+
+    rec = simulate_recording(SimConfig(scenario="walk", duration=150.0, seed=801, subject_id=8))
+    rs = resample(rec, 200.0)
+    q = estimate_orientation(rs.t, rs.imu.gyro, rs.imu.accel, rs.mag)
+    up = rotation_from_wxyz(q).inv().apply([0.0, 0.0, 1.0])
+    up_true = rotation_from_wxyz(rs.gt_q).inv().apply([0.0, 0.0, 1.0])
+    tilt_deg = np.degrees(np.arccos(np.clip(np.sum(up * up_true, axis=1), -1.0, 1.0)))
+    assert np.percentile(tilt_deg, 99) < 3.0
