@@ -20,6 +20,7 @@ from torch.utils.data import Dataset
 
 from mario_fg.data.h5format import load_recording
 from mario_fg.nets.models import SENSOR_SETS
+from mario_fg.orient import OrientConfig
 from mario_fg.train.config import DataConfig
 from mario_fg.train.features import Streams, recording_streams, window
 
@@ -47,9 +48,15 @@ def split_files(root: Path, split: str) -> list[Path]:
 
 
 def cached_streams(path: Path, orientation: str, cache_dir: Path) -> Streams:
-    """Streams of the recording at ``path`` with attitudes from ``orientation``, cached on disk."""
+    """Streams of the recording at ``path`` with attitudes from ``orientation``, cached on disk.
+
+    The cache key covers the file, the attitude source, the stream layout version and, for
+    ``orient``, the orientation estimator's settings (a changed default recomputes).
+    """
     st = path.stat()
-    key = hashlib.sha1(f"{path.resolve()}|{st.st_size}|{st.st_mtime_ns}|{orientation}|{STREAMS_VERSION}".encode()).hexdigest()[:16]
+    estimator = repr(OrientConfig()) if orientation == "orient" else ""
+    ident = f"{path.resolve()}|{st.st_size}|{st.st_mtime_ns}|{orientation}|{STREAMS_VERSION}|{estimator}"
+    key = hashlib.sha1(ident.encode()).hexdigest()[:16]
     f = cache_dir / "streams" / f"{path.stem}-{orientation}-{key}.npz"
     if f.exists():
         with np.load(f) as z:
