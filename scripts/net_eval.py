@@ -30,45 +30,9 @@ from mario_fg.data.h5format import load_recording
 from mario_fg.data.resample import resample
 from mario_fg.estimate.strapdown import strapdown
 from mario_fg.eval.metrics import ate as ate_hv
-from mario_fg.geometry import heading, rot_z
-from mario_fg.nets.models import SENSOR_SETS
+from mario_fg.nets.inference import integrate
 from mario_fg.nets.registry import list_models, load_checkpoint, load_model
 from mario_fg.train.dataset import benchmark_root, cached_streams, split_files
-from mario_fg.train.features import AIRIO_STEP, Streams, window
-
-
-@torch.no_grad()
-def run_windows(model: torch.nn.Module, st: Streams, arch: str, sensors: str, starts: list[int], length: int) -> np.ndarray:
-    keys = SENSOR_SETS[sensors]
-    outs = []
-    for i in range(0, len(starts), 64):
-        xs = [window(st, arch, s, length, DATA.remove_gravity)[0] for s in starts[i : i + 64]]
-        batch = {k: torch.from_numpy(np.stack([x[k] for x in xs])) for k in keys}
-        outs.append(model(batch)["mean"].numpy())
-    return np.concatenate(outs)
-
-
-def integrate(model: torch.nn.Module, st: Streams, arch: str, sensors: str) -> tuple[np.ndarray, np.ndarray]:
-    """(sample indices, estimated positions there) from the network's outputs."""
-    n = len(st)
-    if arch in ("tlio", "eqnio"):
-        starts = list(range(1, n - 199, 200))
-        d = run_windows(model, st, arch, sensors, starts, 200)
-        ref = np.array(starts) - 1
-        steps = np.einsum("kij,kj->ki", rot_z(heading(st.R[ref])), d)
-        idx = np.append(ref, ref[-1] + 200)
-    elif arch == "ronin":
-        starts = list(range(0, n - 199, 20))
-        v = run_windows(model, st, arch, sensors, starts, 200)
-        idx = np.array(starts) + 199
-        steps = np.einsum("kij,kj->ki", rot_z(heading(st.R[idx])), v)[:-1] * 0.1
-    else:
-        starts = list(range(0, n - 999, 112 * AIRIO_STEP))
-        v = run_windows(model, st, arch, sensors, starts, 1000).reshape(-1, 3)
-        idx = (np.array(starts)[:, None] + AIRIO_STEP * np.arange(112)[None]).reshape(-1)
-        steps = np.einsum("kij,kj->ki", st.R[idx], v)[:-1] * AIRIO_STEP / 200.0
-    p = st.p[idx[0]] + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
-    return idx, p
 
 
 def ate(p_hat: np.ndarray, p: np.ndarray) -> float:
@@ -96,7 +60,7 @@ def main() -> int:
         row = {"file": f.name, "duration_s": round(len(st) / 200.0, 1), "path_length_m": float(np.linalg.norm(np.diff(st.p, axis=0), axis=1).sum()), "models": {}}
         for name in names:
             cfg = load_checkpoint(name)["config"]["model"]
-            idx, p_hat = integrate(load_model(name), st, cfg["arch"], cfg["sensors"])
+            idx, p_hat = integrate(load_model(name), st, cfg["arch"], cfg["sensors"], DATA.remove_gravity)
             row["models"][name] = {"ate_m": ate(p_hat, st.p[idx]), "strapdown_ate_m": ate(p_sd[idx], st.p[idx]),
                                    "stand_still_ate_m": ate(np.repeat(st.p[idx[:1]], len(idx), 0), st.p[idx])}
         per_rec.append(row)

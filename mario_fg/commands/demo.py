@@ -1,5 +1,8 @@
 """``mario-fg demo``: simulate the default recording, run the estimators, print metrics, plot.
 
+Estimators: strapdown, the classical graph (base, +baro, +all) and the shipped networks
+integrated the paper's way (``network``).
+
 The main job on the built-in default (no downloads): a simulated walk with dual IMUs,
 magnetometer and barometer; each estimator is evaluated against the simulated truth. Outputs
 go to ``--out`` (default ``mario_fg_demo/``): the recording, one TUM file per estimator,
@@ -22,13 +25,17 @@ from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, write_
 from mario_fg.errors import InputError
 from mario_fg.eval.metrics import Evaluation, evaluate_trajectories
 
-DEMO_RUNS: tuple[tuple[str, str, str], ...] = (
-    ("strapdown", "strapdown", "base"),
-    ("classical base", "classical", "base"),
-    ("classical +baro", "classical", "baro"),
-    ("classical +all", "classical", "all"),
+DEMO_RUNS: tuple[tuple[str, str, str, str], ...] = (
+    ("strapdown", "strapdown", "base", ""),
+    ("classical base", "classical", "base", ""),
+    ("classical +baro", "classical", "baro", ""),
+    ("classical +all", "classical", "all", ""),
+    ("network TLIO base", "network", "base", "tlio"),
+    ("network TLIO +all", "network", "all", "tlio"),
+    ("network EqNIO base", "network", "base", "eqnio"),
 )
-"""(label, method, sensor set) of every estimator the demo runs."""
+"""(label, method, sensor set, backbone) of every estimator the demo runs; networks use the
+shipped weights with attitude from the orientation smoother."""
 
 
 def metrics_table(rows: dict[str, Evaluation]) -> str:
@@ -86,9 +93,9 @@ def run(args: argparse.Namespace) -> int:
     gt = ground_truth_trajectory(rec.ground_truth)
     rows: dict[str, Evaluation] = {}
     estimates: dict[str, Trajectory] = {}
-    for label, method, sensors in DEMO_RUNS:
+    for label, method, sensors, backbone in DEMO_RUNS:
         t1 = time.perf_counter()
-        traj = estimate(rec, method, sensors)
+        traj = estimate(rec, method, sensors, backbone=backbone or "tlio")
         rows[label] = evaluate_trajectories(traj, gt)
         estimates[label] = traj
         write_tum(out / f"{label.replace(' ', '_').replace('+', '')}.tum", traj)

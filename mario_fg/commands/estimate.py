@@ -16,7 +16,8 @@ from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.incremental import SMOOTHERS, solve_incremental
 from mario_fg.graph.smoother import solve_batch
 
-METHODS = ("strapdown", "classical")
+METHODS = ("strapdown", "classical", "network")
+BACKBONES = ("tlio", "airio", "ronin", "eqnio")
 STRAPDOWN_OUTPUT_HZ = 200.0
 
 
@@ -35,8 +36,11 @@ def estimate(
     progress: bool = False,
     smoother: str = "batch",
     lag_s: float = 5.0,
+    backbone: str = "tlio",
 ) -> Trajectory:
-    """Run one estimator on ``rec``: ``strapdown`` (200 Hz output) or ``classical`` (keyframes).
+    """Run one estimator on ``rec``: ``strapdown`` (200 Hz output), ``classical`` (keyframes) or
+    ``network`` (the paper's way: the shipped ``{backbone}-{sensors}`` model's outputs
+    integrated, attitude from the orientation smoother, or the gyro without a magnetometer).
 
     ``smoother`` (classical): ``batch``, ``isam2`` or ``fixed-lag`` (window ``lag_s`` seconds).
 
@@ -52,7 +56,18 @@ def estimate(
         )
     if method == "strapdown":
         return decimate(strapdown(rec), STRAPDOWN_OUTPUT_HZ)
+    if method == "network":
+        from mario_fg.nets.inference import network_trajectory
+        from mario_fg.nets.registry import list_models
+
+        name = f"{backbone}-{sensors}"
+        if name not in list_models():
+            shipped = ", ".join(m for m in list_models() if m.startswith(backbone))
+            raise InputError(f"no shipped model '{name}' (shipped for {backbone}: {shipped})")
+        return network_trajectory(rec, name, "orient" if rec.mag is not None else "gyro")
     if method == "classical":
+        if sensors not in SENSOR_SETS:
+            raise InputError(f"sensor set '{sensors}' has no analytic factors: the pose prior needs --method network")
         config = GraphConfig(keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[sensors])
         if smoother == "batch":
             return solve_batch(rec, config, progress=progress).trajectory
@@ -67,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if args.lag <= 0:
         raise InputError(f"--lag {args.lag:g} must be > 0 seconds")
-    traj = estimate(rec, args.method, args.sensors, args.keyframe_hz, not args.quiet, args.smoother, args.lag)
+    traj = estimate(rec, args.method, args.sensors, args.keyframe_hz, not args.quiet, args.smoother, args.lag, args.backbone)
     wall = time.perf_counter() - t0
     write_trajectory(args.out, traj)
     print(f"{args.method} ({args.sensors}): {len(traj)} poses over {rec.duration:.1f} s in {wall:.2f} s "
@@ -79,7 +94,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("estimate", help="estimate the head trajectory of a recording")
     p.add_argument("recording", help="recording: .h5, Aria .vrs, Aria/Nymeria/AEA sequence folder or TLIO folder")
     p.add_argument("--method", choices=METHODS, default="classical", help="estimator (default: classical)")
-    p.add_argument("--sensors", choices=tuple(SENSOR_SETS), default="all", help="analytic factors besides the primary IMU (default: all)")
+    p.add_argument(
+        "--sensors",
+        choices=tuple(SENSOR_SETS) + ("pose",),
+        default="all",
+        help="classical: analytic factors besides the primary IMU; network: the model's sensor set (default: all)",
+    )
+    p.add_argument("--backbone", choices=BACKBONES, default="tlio", help="network backbone (default: tlio)")
     p.add_argument("--smoother", choices=SMOOTHERS, default="batch", help="smoother for graph methods (default: batch)")
     p.add_argument("--lag", type=float, default=5.0, help="window of the fixed-lag smoother, s (default: 5)")
     p.add_argument("--keyframe-hz", type=float, default=10.0, help="keyframe rate of the graph (default: 10)")

@@ -104,31 +104,45 @@ def gyro_attitude(t: np.ndarray, gyro_B: np.ndarray, q0: np.ndarray) -> np.ndarr
     return q
 
 
-def estimated_attitude(source: str, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, mag: np.ndarray | None, q_gt: np.ndarray) -> np.ndarray:
-    """(N,3,3) R_W_B from ``source`` (see module docstring), anchored to the true first attitude."""
+def estimated_attitude(
+    source: str, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, mag: np.ndarray | None, q_gt: np.ndarray | None, q0: np.ndarray
+) -> np.ndarray:
+    """(N,3,3) R_W_B from ``source`` (see module docstring), anchored to the first attitude ``q0`` (wxyz)."""
     if source == "gt":
+        if q_gt is None:
+            raise ValueError("orientation 'gt' needs ground truth")
         return rotation_from_wxyz(q_gt).as_matrix()
     if source == "gyro":
-        return rotation_from_wxyz(gyro_attitude(t, gyro, q_gt[0])).as_matrix()
+        return rotation_from_wxyz(gyro_attitude(t, gyro, q0)).as_matrix()
     if source == "orient":
         from mario_fg.orient import estimate_orientation
 
         if mag is None:
             raise ValueError("orientation 'orient' needs the magnetometer")
         R = rotation_from_wxyz(estimate_orientation(t, gyro, accel, mag)).as_matrix()
-        anchor = rotation_from_wxyz(q_gt[0]).as_matrix() @ R[0].T
+        anchor = rotation_from_wxyz(q0).as_matrix() @ R[0].T
         return anchor @ R
     raise ValueError(f"unknown orientation source {source!r} (choose from {', '.join(ORIENTATIONS)})")
 
 
-def recording_streams(rec: Recording, orientation: str) -> Streams:
-    """Resample ``rec`` to 200 Hz and compute every stream the networks use (needs ground truth)."""
+def recording_streams(rec: Recording, orientation: str, q0: np.ndarray | None = None) -> Streams:
+    """Resample ``rec`` to 200 Hz and compute every stream the networks use.
+
+    Estimated attitudes start from ``q0`` (wxyz; default: the true first attitude). Without
+    ground truth (inference on a user's recording) ``q0`` is required and the truth fields
+    (R_gt, p, v) are the estimated attitude and zeros: usable as inputs, not as targets.
+    """
     rs = resample(rec, RATE_HZ)
-    if rs.gt_q is None or rs.gt_v is None:
-        raise ValueError("network data needs ground-truth poses and velocities")
-    R_gt = rotation_from_wxyz(rs.gt_q).as_matrix()
-    R = estimated_attitude(orientation, rs.t, rs.imu.gyro, rs.imu.accel, rs.mag, rs.gt_q)
     n = len(rs.t)
+    has_truth = rs.gt_q is not None and rs.gt_v is not None
+    if q0 is None:
+        if not has_truth:
+            raise ValueError("network streams without ground truth need the initial attitude q0")
+        q0 = rs.gt_q[0]
+    R = estimated_attitude(orientation, rs.t, rs.imu.gyro, rs.imu.accel, rs.mag, rs.gt_q, q0)
+    R_gt = rotation_from_wxyz(rs.gt_q).as_matrix() if has_truth else R
+    p = rs.gt_p if has_truth else np.zeros((n, 3))
+    v = rs.gt_v if has_truth else np.zeros((n, 3))
     imu2 = rs.imu2 if rs.imu2 is not None else rs.imu
     vz = baro_altitude_velocity(rs.t, rs.pressure)[1] if rs.pressure is not None else np.zeros(n)
     up_B = R[:, 2, :]
@@ -138,7 +152,7 @@ def recording_streams(rec: Recording, orientation: str) -> Streams:
     jr = lb.joint_rot if lb is not None else np.tile([1.0, 0, 0, 0], (n, 9, 1))
     return Streams(
         gyro=rs.imu.gyro, accel=rs.imu.accel, gyro2=imu2.gyro, accel2=imu2.accel, baro_vz=vz, mag_heading=psi,
-        R=R, R_gt=R_gt, p=rs.gt_p, v=rs.gt_v, joint_pos=jp, joint_rot=jr,
+        R=R, R_gt=R_gt, p=p, v=v, joint_pos=jp, joint_rot=jr,
     )
 
 

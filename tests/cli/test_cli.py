@@ -106,3 +106,19 @@ def test_missing_streams_are_dropped_with_a_warning(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 0 and (tmp_path / "e.tum").exists()
     assert "mario-fg estimate: warning: recording has no baro, mag stream: those factors are left out" in err
+
+
+def test_network_method_runs_shipped_weights_and_refuses_unknown(tmp_path, capsys):
+    from synthetic import kinematic_recording
+
+    rec_path = tmp_path / "rec.h5"
+    save_recording(kinematic_recording(12.0, seed=5, noise=True), rec_path)
+    out = tmp_path / "net.tum"
+    assert main(["estimate", str(rec_path), "--method", "network", "--backbone", "tlio", "--sensors", "base", "--out", str(out), "--quiet"]) == 0
+    lines = [x for x in out.read_text().splitlines() if not x.startswith("#")]
+    assert len(lines) == 12  # one pose per second: the start and 11 chained 1 s displacements
+    capsys.readouterr()
+    code = main(["estimate", str(rec_path), "--method", "network", "--sensors", "baro", "--out", str(tmp_path / "x.tum")])
+    assert code == 2 and "no shipped model 'tlio-baro'" in capsys.readouterr().err
+    code = main(["estimate", str(rec_path), "--method", "classical", "--sensors", "pose", "--out", str(tmp_path / "x.tum")])
+    assert code == 2 and "needs --method network" in capsys.readouterr().err

@@ -1,0 +1,93 @@
+"""Run a trained backbone over a recording and integrate its outputs into a trajectory.
+
+The paper's ``network`` variant: TLIO/EqNIO displacements over consecutive 1 s windows are
+chained (each rotated from the heading frame of its first state into W); RoNIN velocities
+(heading frame, every 0.1 s) and AirIO body-frame velocities (every 9 samples) are rotated
+into W with the estimated attitude and summed. Attitude at test time comes from the
+estimator (``orient``: the IMU + magnetometer smoother; ``gyro``: gyro integration), never
+from ground truth; the start state is :func:`mario_fg.estimate.strapdown.initial_state`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from mario_fg.data.recording import Recording
+from mario_fg.data.resample import common_span
+from mario_fg.data.trajectory import Trajectory
+from mario_fg.errors import InputError
+from mario_fg.estimate.strapdown import initial_state
+from mario_fg.geometry import heading, rot_z, wxyz_from_rotation
+from mario_fg.nets.models import SENSOR_SETS
+from mario_fg.nets.registry import load_checkpoint, load_model
+from mario_fg.train.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
+
+WINDOW = {"tlio": 200, "eqnio": 200, "ronin": 200, "airio": 1000}
+"""Input window length (samples at 200 Hz) of each backbone."""
+RONIN_STRIDE = 20
+AIRIO_OUTPUTS = 112
+BATCH = 64
+
+
+@torch.no_grad()
+def run_windows(model: torch.nn.Module, st: Streams, arch: str, sensors: str, starts: list[int], length: int, remove_gravity: bool) -> np.ndarray:
+    """The model's mean output for every window start, batched (numpy)."""
+    keys = SENSOR_SETS[sensors]
+    outs = []
+    for i in range(0, len(starts), BATCH):
+        xs = [window(st, arch, s, length, remove_gravity)[0] for s in starts[i : i + BATCH]]
+        batch = {k: torch.from_numpy(np.stack([x[k] for x in xs])) for k in keys}
+        outs.append(model(batch)["mean"].numpy())
+    return np.concatenate(outs)
+
+
+def integrate(
+    model: torch.nn.Module, st: Streams, arch: str, sensors: str, remove_gravity: bool = True, p0: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(sample indices, positions in W there) from the network's outputs, starting at ``p0``."""
+    n = len(st)
+    if n < WINDOW[arch] + 1:
+        raise InputError(f"recording has {n / RATE_HZ:.2f} s on the 200 Hz grid; {arch} needs more than {WINDOW[arch] / RATE_HZ:.0f} s")
+    if arch in ("tlio", "eqnio"):
+        starts = list(range(1, n - 199, 200))
+        d = run_windows(model, st, arch, sensors, starts, 200, remove_gravity)
+        ref = np.array(starts) - 1
+        steps = np.einsum("kij,kj->ki", rot_z(heading(st.R[ref])), d)
+        idx = np.append(ref, ref[-1] + 200)
+    elif arch == "ronin":
+        starts = list(range(0, n - 199, RONIN_STRIDE))
+        v = run_windows(model, st, arch, sensors, starts, 200, remove_gravity)
+        idx = np.array(starts) + 199
+        steps = np.einsum("kij,kj->ki", rot_z(heading(st.R[idx])), v)[:-1] * RONIN_STRIDE / RATE_HZ
+    else:
+        starts = list(range(0, n - 999, AIRIO_OUTPUTS * AIRIO_STEP))
+        v = run_windows(model, st, arch, sensors, starts, 1000, remove_gravity).reshape(-1, 3)
+        idx = (np.array(starts)[:, None] + AIRIO_STEP * np.arange(AIRIO_OUTPUTS)[None]).reshape(-1)
+        steps = np.einsum("kij,kj->ki", st.R[idx], v)[:-1] * AIRIO_STEP / RATE_HZ
+    origin = st.p[idx[0]] if p0 is None else p0
+    p = origin + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+    return idx, p
+
+
+def network_trajectory(rec: Recording, model_name: str, orientation: str = "orient") -> Trajectory:
+    """Trajectory of ``rec`` from the shipped (or checkpointed) model ``model_name``.
+
+    ``orientation``: ``orient`` (needs the magnetometer) or ``gyro``. Poses are at the
+    network's output times; positions start at the initial state's position.
+    """
+    if orientation not in ("orient", "gyro"):
+        raise ValueError(f"test-time orientation must be 'orient' or 'gyro', got {orientation!r}")
+    if orientation == "orient" and rec.mag is None:
+        raise InputError("recording has no magnetometer: use orientation 'gyro'")
+    ckpt = load_checkpoint(model_name)
+    cfg = ckpt["config"]
+    arch, sensors = cfg["model"]["arch"], cfg["model"]["sensors"]
+    if arch == "posenet":
+        raise ValueError("posenet predicts poses, not a trajectory; choose a backbone")
+    start = initial_state(rec)
+    st = recording_streams(rec, orientation, q0=start.q)
+    t = common_span(rec)[0] + np.arange(len(st)) / RATE_HZ
+    idx, p = integrate(load_model(model_name), st, arch, sensors, bool(cfg["data"]["remove_gravity"]), start.p)
+    return Trajectory(t=t[idx], p=p, q=wxyz_from_rotation(Rotation.from_matrix(st.R[idx])))
