@@ -73,6 +73,9 @@ def _ddp_worker(rank: int, world: int, port: int, x, y, out: str) -> None:
     compute_loss("tlio", net(shard), y[rank::world], epoch=1, nll_from_epoch=1).backward()
     if rank == 0:
         torch.save(_grads(model), out)
+    # both ranks leave together: a rank tearing gloo down while the other still works aborted
+    # it ("terminate called without an active exception") in one CI run
+    dist.barrier()
     dist.destroy_process_group()
 
 
