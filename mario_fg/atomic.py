@@ -32,3 +32,11 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` atomically (UTF-8)."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def write_report(stem: str | os.PathLike, payload: dict, text: str) -> None:
+    """Write a benchmark's figures to ``stem.json`` and its Markdown report to ``stem.md`` (atomically)."""
+    import json
+
+    write_text_atomic(f"{stem}.json", json.dumps(payload, indent=2) + "\n")
+    write_text_atomic(f"{stem}.md", text)

@@ -9,14 +9,12 @@ Writes ``OUT.md`` and ``OUT.json``. Needs projectaria-tools and ``../shared/data
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from mario_fg.atomic import write_text_atomic
+from mario_fg.atomic import write_report
 from mario_fg.data.load import load_any
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.resample import interp_columns
@@ -300,9 +298,9 @@ def main(argv: list[str] | None = None) -> int:
     root = data_root()
     results = {key: check(load_any(root / rel)) for key, rel in RECORDINGS.items()}
     command = "python scripts/aria_sensor_check.py" + (f" --out {args.out}" if args.out != "results/aria_sensor_check" else "")
-    write_text_atomic(Path(args.out + ".json"), json.dumps(results, indent=2) + "\n")
-    write_text_atomic(Path(args.out + ".md"), report(results, command))
-    print(report(results, command))
+    text = report(results, command)
+    write_report(args.out, results, text)
+    print(text)
     return 0
 
 

@@ -15,7 +15,6 @@ Writes ``OUT.md`` and ``OUT.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -23,7 +22,7 @@ import gtsam
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mario_fg.atomic import write_text_atomic
+from mario_fg.atomic import write_report
 from mario_fg.data.blackbird import load_blackbird
 from mario_fg.data.recording import Recording
 from mario_fg.geometry import GRAVITY_W, rotation_from_wxyz
@@ -164,9 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     res = run(data_root() / "blackbird", args.stride)
     command = "python scripts/blackbird_check.py" + ("" if args.stride == 0.5 else f" --stride {args.stride:g}")
     command += "" if args.out == "results/blackbird" else f" --out {args.out}"
-    write_text_atomic(Path(args.out + ".json"), json.dumps(res, indent=2) + "\n")
     text = report(res, command)
-    write_text_atomic(Path(args.out + ".md"), text)
+    write_report(args.out, res, text)
     print(text)
     return 0
 

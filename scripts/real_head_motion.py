@@ -14,7 +14,6 @@ replaced by the per-frame biases of ``online_calibration.jsonl`` of the same rec
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import replace
@@ -22,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mario_fg.atomic import write_text_atomic
+from mario_fg.atomic import write_report
 from mario_fg.commands.estimate import estimate
 from mario_fg.data.mps import ground_truth_from_mps, read_mps_trajectory, read_online_calibration
 from mario_fg.data.recording import ImuStream, Recording
@@ -181,9 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     res = run(args.seeds, data_root() / MPS_SAMPLE)
     command = "python scripts/real_head_motion.py" + ("" if args.seeds == [0, 1, 2] else " --seeds " + " ".join(map(str, args.seeds)))
     command += "" if args.out == "results/real_head_motion" else f" --out {args.out}"
-    write_text_atomic(Path(args.out + ".json"), json.dumps(res, indent=2) + "\n")
     text = report(res, command)
-    write_text_atomic(Path(args.out + ".md"), text)
+    write_report(args.out, res, text)
     print(text)
     return 0
 
