@@ -95,7 +95,15 @@ def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: boo
     """Classical batch estimate of ``rec`` (keyframe trajectory), starting from :func:`initial_state`."""
     config = config or GraphConfig()
     start = initial_state(rec)
-    cg = build_graph(rec, start, config)
+    return solve_graph(rec, build_graph(rec, start, config), start, config, progress)
+
+
+def solve_graph(rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, progress: bool = False) -> GraphSolution:
+    """Chunk-wise initialisation and the global solve of an assembled graph ``cg``.
+
+    Factors may reach back beyond a chunk (e.g. 1 s learned displacements): poses before the
+    chunk that they touch are held at their current values while the chunk is solved.
+    """
     values = initial_values(rec, cg, start)
     n = len(cg.kf_t)
     per_chunk = max(int(round(config.chunk_s * config.keyframe_hz)), 1)
@@ -112,6 +120,10 @@ def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: boo
         else:
             sub = _subgraph(cg, indices)
             sub.push_back(_hold(values, cg, k0))
+            for key in sub.keyVector():
+                symbol = gtsam.Symbol(key)
+                if chr(symbol.chr()) == "x" and symbol.index() < k0:
+                    sub.add(gtsam.PriorFactorPose3(key, values.atPose3(key), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
         if cg.has_mag and k0 > 0:
             sub.add(gtsam.PriorFactorDouble(PSI0_KEY, values.atDouble(PSI0_KEY), gtsam.noiseModel.Isotropic.Sigma(1, 0.05)))
             sub.add(gtsam.PriorFactorVector(HARD_IRON_KEY, values.atVector(HARD_IRON_KEY), gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
