@@ -1,7 +1,8 @@
 """``mario-fg demo``: simulate the default recording, run the estimators, print metrics, plot.
 
-Estimators: strapdown, the classical graph (base, +baro, +all) and the shipped networks
-integrated the paper's way (``network``).
+Estimators: strapdown, the classical graph (base, +baro, +all), the shipped networks
+integrated the paper's way (``network``) and the IMU-only TLIO's displacements as factors in
+the graph with every analytic factor (``graph-fused``).
 
 The main job on the built-in default (no downloads): a simulated walk with dual IMUs,
 magnetometer and barometer; each estimator is evaluated against the simulated truth. Outputs
@@ -33,6 +34,7 @@ DEMO_RUNS: tuple[tuple[str, str, str, str], ...] = (
     ("network TLIO base", "network", "base", "tlio"),
     ("network TLIO +all", "network", "all", "tlio"),
     ("network EqNIO base", "network", "base", "eqnio"),
+    ("graph-fused TLIO +all", "graph-fused", "all", "tlio"),
 )
 """(label, method, sensor set, backbone) of every estimator the demo runs; networks use the
 shipped weights with attitude from the orientation smoother."""
@@ -40,12 +42,13 @@ shipped weights with attitude from the orientation smoother."""
 
 def metrics_table(rows: dict[str, Evaluation]) -> str:
     """One line per estimator: ATE (H, V), RTE-5s, RTE-1s (means), drift, rotation RMSE."""
-    head = f"{'estimator':<18} {'ATE (H, V) m':>22} {'RTE-5s m':>9} {'RTE-1s m':>9} {'drift %':>8} {'rot deg':>8}"
+    w = max([len("estimator"), *map(len, rows)])
+    head = f"{'estimator':<{w}} {'ATE (H, V) m':>22} {'RTE-5s m':>9} {'RTE-1s m':>9} {'drift %':>8} {'rot deg':>8}"
     lines = [head, "-" * len(head)]
     for label, ev in rows.items():
         m = ev.metrics
         ate = f"{m['ate']:.2f} ({m['ate_h']:.2f}, {m['ate_v']:.2f})"
-        lines.append(f"{label:<18} {ate:>22} {m['rte_5s']:>9.3f} {m['rte_1s']:>9.3f} {m['drift_pct']:>8.2f} {m['rot_rmse_deg']:>8.2f}")
+        lines.append(f"{label:<{w}} {ate:>22} {m['rte_5s']:>9.3f} {m['rte_1s']:>9.3f} {m['drift_pct']:>8.2f} {m['rot_rmse_deg']:>8.2f}")
     return "\n".join(lines)
 
 

@@ -11,12 +11,18 @@ from mario_fg.data.load import load_any
 from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import Trajectory, write_trajectory
 from mario_fg.errors import InputError
-from mario_fg.estimate.strapdown import strapdown
+from mario_fg.estimate.strapdown import initial_state, strapdown
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.incremental import SMOOTHERS, solve_incremental
 from mario_fg.graph.smoother import solve_batch
 
-METHODS = ("strapdown", "classical", "network")
+METHODS = ("strapdown", "classical", "network", "network-fused", "graph-fused", "hybrid")
+GRAPH_VARIANTS = {
+    "network-fused": (True, False),
+    "graph-fused": (False, True),
+    "hybrid": (True, True),
+}
+"""Learned graph variants: (the network sees the sensor set, the graph gets its analytic factors)."""
 BACKBONES = ("tlio", "airio", "ronin", "eqnio")
 STRAPDOWN_OUTPUT_HZ = 200.0
 
@@ -40,7 +46,10 @@ def estimate(
 ) -> Trajectory:
     """Run one estimator on ``rec``: ``strapdown`` (200 Hz output), ``classical`` (keyframes) or
     ``network`` (the paper's way: the shipped ``{backbone}-{sensors}`` model's outputs
-    integrated, attitude from the orientation smoother, or the gyro without a magnetometer).
+    integrated, attitude from the orientation smoother, or the gyro without a magnetometer),
+    or a learned graph (``GRAPH_VARIANTS``): ``network-fused`` (the fused network's
+    displacements + IMU preintegration), ``graph-fused`` (the IMU-only network + the analytic
+    factors of ``sensors``; PoseNet gait cues are not in the graph yet) or ``hybrid`` (both).
 
     ``smoother`` (classical): ``batch``, ``isam2`` or ``fixed-lag`` (window ``lag_s`` seconds).
 
@@ -56,6 +65,8 @@ def estimate(
         )
     if method == "strapdown":
         return decimate(strapdown(rec), STRAPDOWN_OUTPUT_HZ)
+    if method in GRAPH_VARIANTS:
+        return _learned_graph(rec, method, sensors, keyframe_hz, backbone, progress)
     if method == "network":
         from mario_fg.nets.inference import network_trajectory
         from mario_fg.nets.registry import list_models
@@ -73,6 +84,27 @@ def estimate(
             return solve_batch(rec, config, progress=progress).trajectory
         return solve_incremental(rec, config, smoother, lag_s, progress=progress).trajectory
     raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+
+
+def _learned_graph(rec: Recording, method: str, sensors: str, keyframe_hz: float, backbone: str, progress: bool) -> Trajectory:
+    """network-fused / graph-fused / hybrid: learned displacement factors + IMU preintegration (+ analytic factors)."""
+    from mario_fg.graph.builder import build_graph
+    from mario_fg.graph.learned import DISPLACEMENT_BACKBONES, add_displacement_factors
+    from mario_fg.graph.smoother import solve_graph
+    from mario_fg.nets.registry import list_models
+
+    if backbone not in DISPLACEMENT_BACKBONES:
+        raise InputError(f"{method} needs a displacement backbone ({', '.join(DISPLACEMENT_BACKBONES)}); velocity factors for {backbone} are not wired yet")
+    network_sees, graph_gets = GRAPH_VARIANTS[method]
+    model = f"{backbone}-{sensors}" if network_sees else f"{backbone}-base"
+    if model not in list_models():
+        raise InputError(f"no shipped model '{model}' for {method}")
+    analytic = sensors if graph_gets and sensors in SENSOR_SETS else "base"
+    config = GraphConfig(keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[analytic])
+    start = initial_state(rec)
+    cg = build_graph(rec, start, config)
+    add_displacement_factors(cg, rec, start, model, keyframe_hz)
+    return solve_graph(rec, cg, start, config, progress).trajectory
 
 
 def run(args: argparse.Namespace) -> int:

@@ -122,3 +122,17 @@ def test_network_method_runs_shipped_weights_and_refuses_unknown(tmp_path, capsy
     assert code == 2 and "no shipped model 'tlio-baro'" in capsys.readouterr().err
     code = main(["estimate", str(rec_path), "--method", "classical", "--sensors", "pose", "--out", str(tmp_path / "x.tum")])
     assert code == 2 and "needs --method network" in capsys.readouterr().err
+
+
+def test_learned_graph_variants_from_the_cli(tmp_path, capsys):
+    from synthetic import kinematic_recording
+
+    rec_path = tmp_path / "rec.h5"
+    save_recording(kinematic_recording(12.0, seed=6, noise=True), rec_path)
+    for method in ("graph-fused", "network-fused", "hybrid"):
+        out = tmp_path / f"{method}.tum"
+        assert main(["estimate", str(rec_path), "--method", method, "--sensors", "all", "--out", str(out), "--quiet"]) == 0
+        assert len([x for x in out.read_text().splitlines() if not x.startswith("#")]) > 100  # 10 Hz keyframes
+    capsys.readouterr()
+    code = main(["estimate", str(rec_path), "--method", "graph-fused", "--backbone", "airio", "--out", str(tmp_path / "x.tum")])
+    assert code == 2 and "needs a displacement backbone (tlio)" in capsys.readouterr().err
