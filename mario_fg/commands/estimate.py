@@ -14,7 +14,7 @@ from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import initial_state, strapdown
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.incremental import SMOOTHERS, solve_incremental
-from mario_fg.graph.smoother import solve_batch
+from mario_fg.graph.smoother import GraphSolution, imu_rate_trajectory, solve_batch
 
 METHODS = ("strapdown", "classical", "network", "network-fused", "graph-fused", "hybrid")
 GRAPH_VARIANTS = {
@@ -43,6 +43,7 @@ def estimate(
     smoother: str = "batch",
     lag_s: float = 5.0,
     backbone: str = "tlio",
+    imu_rate: bool = False,
 ) -> Trajectory:
     """Run one estimator on ``rec``: ``strapdown`` (200 Hz output), ``classical`` (keyframes) or
     ``network`` (the paper's way: the shipped ``{backbone}-{sensors}`` model's outputs
@@ -52,6 +53,7 @@ def estimate(
     factors of ``sensors``; PoseNet gait cues are not in the graph yet) or ``hybrid`` (both).
 
     ``smoother`` (classical): ``batch``, ``isam2`` or ``fixed-lag`` (window ``lag_s`` seconds).
+    ``imu_rate`` (batch graphs): poses at every primary-IMU sample instead of at keyframes.
 
     :class:`InputError` when the recording is too short for the method: strapdown needs two
     IMU samples, the graph at least one keyframe interval (two keyframes).
@@ -65,8 +67,11 @@ def estimate(
         )
     if method == "strapdown":
         return decimate(strapdown(rec), STRAPDOWN_OUTPUT_HZ)
+    if imu_rate and (method not in GRAPH_VARIANTS and method != "classical" or smoother != "batch"):
+        raise InputError("IMU-rate output is for the batch graph methods (classical, network-fused, graph-fused, hybrid)")
     if method in GRAPH_VARIANTS:
-        return _learned_graph(rec, method, sensors, keyframe_hz, backbone, progress)
+        solution = _learned_graph(rec, method, sensors, keyframe_hz, backbone, progress)
+        return imu_rate_trajectory(rec, solution) if imu_rate else solution.trajectory
     if method == "network":
         from mario_fg.nets.inference import network_trajectory
         from mario_fg.nets.registry import list_models
@@ -81,12 +86,13 @@ def estimate(
             raise InputError(f"sensor set '{sensors}' has no analytic factors: the pose prior needs --method network")
         config = GraphConfig(keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[sensors])
         if smoother == "batch":
-            return solve_batch(rec, config, progress=progress).trajectory
+            solution = solve_batch(rec, config, progress=progress)
+            return imu_rate_trajectory(rec, solution) if imu_rate else solution.trajectory
         return solve_incremental(rec, config, smoother, lag_s, progress=progress).trajectory
     raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
 
 
-def _learned_graph(rec: Recording, method: str, sensors: str, keyframe_hz: float, backbone: str, progress: bool) -> Trajectory:
+def _learned_graph(rec: Recording, method: str, sensors: str, keyframe_hz: float, backbone: str, progress: bool) -> GraphSolution:
     """network-fused / graph-fused / hybrid: learned displacement factors + IMU preintegration (+ analytic factors)."""
     from mario_fg.graph.builder import build_graph
     from mario_fg.graph.learned import DISPLACEMENT_BACKBONES, add_displacement_factors
@@ -104,7 +110,7 @@ def _learned_graph(rec: Recording, method: str, sensors: str, keyframe_hz: float
     start = initial_state(rec)
     cg = build_graph(rec, start, config)
     add_displacement_factors(cg, rec, start, model, keyframe_hz)
-    return solve_graph(rec, cg, start, config, progress).trajectory
+    return solve_graph(rec, cg, start, config, progress)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -114,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if args.lag <= 0:
         raise InputError(f"--lag {args.lag:g} must be > 0 seconds")
-    traj = estimate(rec, args.method, args.sensors, args.keyframe_hz, not args.quiet, args.smoother, args.lag, args.backbone)
+    traj = estimate(rec, args.method, args.sensors, args.keyframe_hz, not args.quiet, args.smoother, args.lag, args.backbone, args.imu_rate)
     wall = time.perf_counter() - t0
     write_trajectory(args.out, traj)
     print(f"{args.method} ({args.sensors}): {len(traj)} poses over {rec.duration:.1f} s in {wall:.2f} s "
@@ -136,6 +142,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--smoother", choices=SMOOTHERS, default="batch", help="smoother for graph methods (default: batch)")
     p.add_argument("--lag", type=float, default=5.0, help="window of the fixed-lag smoother, s (default: 5)")
     p.add_argument("--keyframe-hz", type=float, default=10.0, help="keyframe rate of the graph (default: 10)")
+    p.add_argument("--imu-rate", action="store_true", help="batch graphs: a pose at every primary-IMU sample, not only keyframes")
     p.add_argument("--out", required=True, help="output trajectory: .tum (TUM) or .csv")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

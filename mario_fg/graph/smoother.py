@@ -17,13 +17,14 @@ from gtsam.symbol_shorthand import B, C, V, X
 from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
-from mario_fg.data.recording import Recording
+from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.trajectory import Trajectory
-from mario_fg.estimate.strapdown import NavState, initial_state
+from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
 from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.solver import gauss_newton
+from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
 HOLD_SIGMA = 1e-4
 
@@ -166,3 +167,28 @@ def _solution(cg: ClassicalGraph, values: gtsam.Values) -> GraphSolution:
         baro_bias=np.array([values.atDouble(baro_bias_key(k)) for k in range(n)]) if cg.has_baro else None,
         final_error=float(cg.graph.error(values)),
     )
+
+
+def imu_rate_trajectory(rec: Recording, solution: GraphSolution) -> Trajectory:
+    """The solution at every primary-IMU sample: bias-corrected strapdown from each keyframe.
+
+    Within keyframe interval [t_k, t_k+1) the IMU (moved to the body origin, minus the
+    keyframe's estimated biases) is integrated from the smoothed state of keyframe k.
+    """
+    imu = imu_at_body_origin(rec.imu)
+    kf = solution.trajectory
+    bounds = np.searchsorted(imu.t, kf.t)
+    parts = []
+    for k in range(len(kf.t)):
+        a = int(bounds[k])
+        b = int(bounds[k + 1]) + 1 if k + 1 < len(kf.t) else len(imu.t)
+        if b - a < 2:
+            continue
+        piece = ImuStream(
+            name=imu.name, t=imu.t[a:b], gyro=imu.gyro[a:b] - solution.gyro_bias[k], accel=imu.accel[a:b] - solution.accel_bias[k]
+        )
+        traj = integrate_imu(piece, NavState(t=float(kf.t[k]), q=kf.q[k], p=kf.p[k], v=kf.v[k]))
+        keep = len(traj) - 1 if k + 1 < len(kf.t) else len(traj)
+        parts.append((traj.t[:keep], traj.p[:keep], traj.q[:keep], traj.v[:keep]))
+    t, p, q, v = (np.concatenate(x) for x in zip(*parts))
+    return Trajectory(t=t, p=p, q=q, v=v)

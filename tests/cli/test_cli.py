@@ -136,3 +136,16 @@ def test_learned_graph_variants_from_the_cli(tmp_path, capsys):
     capsys.readouterr()
     code = main(["estimate", str(rec_path), "--method", "graph-fused", "--backbone", "airio", "--out", str(tmp_path / "x.tum")])
     assert code == 2 and "needs a displacement backbone (tlio)" in capsys.readouterr().err
+
+
+def test_imu_rate_output_from_the_cli(tmp_path, capsys):
+    from synthetic import kinematic_recording
+
+    rec = kinematic_recording(4.0, seed=7, noise=True)
+    save_recording(rec, tmp_path / "rec.h5")
+    out = tmp_path / "dense.csv"
+    assert main(["estimate", str(tmp_path / "rec.h5"), "--method", "classical", "--imu-rate", "--out", str(out), "--quiet"]) == 0
+    assert len(out.read_text().splitlines()) == 1 + len(rec.imu.t)
+    capsys.readouterr()
+    code = main(["estimate", str(tmp_path / "rec.h5"), "--imu-rate", "--smoother", "isam2", "--out", str(tmp_path / "x.tum")])
+    assert code == 2 and "IMU-rate output is for the batch graph methods" in capsys.readouterr().err

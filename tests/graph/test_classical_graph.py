@@ -105,3 +105,19 @@ def test_incremental_smoothers_agree_with_batch(noisy, smoother):
     assert inc["ate_v"] < 0.1
     # ISAM2 smooths the whole history: the batch answer; fixed-lag smooths within 3 s only
     assert inc["ate"] < (1.05 if smoother == "isam2" else 1.5) * batch["ate"]
+
+
+def test_imu_rate_output_follows_truth_between_keyframes():
+    from mario_fg.graph.smoother import imu_rate_trajectory
+
+    rec = kinematic_recording(10.0, seed=0, noise=False)
+    sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS["all"]))
+    dense = imu_rate_trajectory(rec, sol)
+    assert len(dense) == len(rec.imu.t) and np.all(np.diff(dense.t) > 0)
+    gt = ground_truth_trajectory(rec.ground_truth)
+    m = evaluate_trajectories(dense, gt)
+    assert m.n_poses > 0.99 * len(rec.imu.t)
+    assert m.metrics["ate"] < 0.02 and m.metrics["rot_rmse_deg"] < 0.01
+    # at keyframe times the dense trajectory is the keyframe solution
+    at_kf = np.searchsorted(dense.t, sol.trajectory.t)
+    np.testing.assert_allclose(dense.p[at_kf], sol.trajectory.p, atol=1e-9)
