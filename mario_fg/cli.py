@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _one_line_warnings(command: str) -> None:
     """Show warnings as ``mario-fg COMMAND: warning: message`` on stderr."""
 
-    def show(message, category, filename, lineno, file=None, line=None):  # noqa: ARG001 - warnings API
+    def show(message, *_location, **_extra) -> None:
         print(f"mario-fg {command}: warning: {message}", file=sys.stderr)
 
     warnings.showwarning = show
