@@ -49,8 +49,19 @@ class ImuNoise:
     accel_bias_random_walk: float
 
 
+class SampledStream:
+    """Mixin for streams with timestamps ``t`` (s): the nominal rate."""
+
+    t: np.ndarray
+
+    @property
+    def rate_hz(self) -> float:
+        """Nominal sample rate in Hz from the median interval."""
+        return _rate(self.t)
+
+
 @dataclass
-class ImuStream:
+class ImuStream(SampledStream):
     """One IMU in its own sensor frame S: gyro (N,3) rad/s and specific force (N,3) m/s^2."""
 
     name: str
@@ -61,13 +72,9 @@ class ImuStream:
     noise: ImuNoise | None = None
     temperature: np.ndarray | None = None
 
-    @property
-    def rate_hz(self) -> float:
-        return _rate(self.t)
-
 
 @dataclass
-class MagStream:
+class MagStream(SampledStream):
     """Magnetometer in its sensor frame S: field (N,3) in microtesla."""
 
     name: str
@@ -76,13 +83,9 @@ class MagStream:
     T_B_S: np.ndarray = field(default_factory=lambda: np.eye(4))
     noise_std: float | None = None
 
-    @property
-    def rate_hz(self) -> float:
-        return _rate(self.t)
-
 
 @dataclass
-class BaroStream:
+class BaroStream(SampledStream):
     """Barometer: static pressure (N,) in Pa, optional temperature (N,) in degrees Celsius."""
 
     name: str
@@ -91,10 +94,6 @@ class BaroStream:
     temperature: np.ndarray | None = None
     T_B_S: np.ndarray = field(default_factory=lambda: np.eye(4))
     noise_std: float | None = None
-
-    @property
-    def rate_hz(self) -> float:
-        return _rate(self.t)
 
 
 @dataclass
