@@ -22,30 +22,39 @@ from factors._math import wrap_angle
 from factors.noise import RobustKernel, robustify, sigmas_noise
 
 
+def _field_in_world(R: np.ndarray, m_S: np.ndarray, hard_iron: np.ndarray, R_B_S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(m_B, h_W): the hard-iron-corrected field in the body frame and in W (uT)."""
+    m_B = R_B_S @ (m_S - hard_iron)
+    return m_B, R @ m_B
+
+
+def mag_field_azimuth_error(R: np.ndarray, psi0: float, m_S: np.ndarray, hard_iron: np.ndarray, R_B_S: np.ndarray) -> float:
+    """The residual alone, wrap(alpha - psi0) in rad (the cheap path of the optimiser's error checks)."""
+    _, h = _field_in_world(R, m_S, hard_iron, R_B_S)
+    return float(wrap_angle(math.atan2(h[1], h[0]) - psi0))
+
+
 def mag_field_residual(
     R: np.ndarray, psi0: float, m_S: np.ndarray, hard_iron: np.ndarray, R_B_S: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """r (1,), H_pose (1,6) on the Pose3 tangent [rot, trans], H_psi0 (1,1), H_hard_iron (1,3)."""
-    m_B = R_B_S @ (m_S - hard_iron)
-    h = R @ m_B
+    m_B, h = _field_in_world(R, m_S, hard_iron, R_B_S)
     rho2 = max(h[0] * h[0] + h[1] * h[1], 1e-12)
-    g = np.array([-h[1], h[0], 0.0]) / rho2
-    gR = g @ R
+    gR = (-h[1] * R[0] + h[0] * R[1]) / rho2
     H_pose = np.zeros((1, 6))
-    H_pose[0, :3] = np.cross(m_B, gR)
+    H_pose[0, 0] = m_B[1] * gR[2] - m_B[2] * gR[1]
+    H_pose[0, 1] = m_B[2] * gR[0] - m_B[0] * gR[2]
+    H_pose[0, 2] = m_B[0] * gR[1] - m_B[1] * gR[0]
     r = wrap_angle(math.atan2(h[1], h[0]) - psi0)
     return np.array([r]), H_pose, -np.ones((1, 1)), -(gR @ R_B_S)[None, :]
 
 
 def _error(keys: tuple[int, int, int], m_S: np.ndarray, R_B_S: np.ndarray, _: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
     pose_key, psi0_key, hard_iron_key = keys
-    r, H_pose, H_psi0, H_hi = mag_field_residual(
-        values.atPose3(pose_key).rotation().matrix(), values.atDouble(psi0_key), m_S, values.atVector(hard_iron_key), R_B_S
-    )
-    if H is not None:
-        H[0] = H_pose
-        H[1] = H_psi0
-        H[2] = H_hi
+    args = (values.atPose3(pose_key).rotation().matrix(), values.atDouble(psi0_key), m_S, values.atVector(hard_iron_key), R_B_S)
+    if H is None:
+        return np.array([mag_field_azimuth_error(*args)])
+    r, H[0], H[1], H[2] = mag_field_residual(*args)
     return r
 
 

@@ -36,6 +36,9 @@ class GraphConfig:
     ``zupt`` is off by default: a worn head is rarely still, and zero-velocity factors on head
     sway (seen at 0.02-0.2 m/s in simulated standing) let the accelerometer bias absorb the
     conflict and made the estimate worse; the gait cues of the pose prior replace it.
+    ``max_iterations`` / ``rel_tol`` bound each Levenberg-Marquardt solve (``graph.solver``):
+    on IMU graphs the error falls by > 90 % in the first few iterations, then crawls (< 0.5 %
+    per iteration) along poorly observable directions, so the default stops at 0.1 %.
     """
 
     keyframe_hz: float = 10.0
@@ -62,3 +65,4 @@ class GraphConfig:
     zupt_sigma: float = 0.05
     chunk_s: float = 5.0
     max_iterations: int = 30
+    rel_tol: float = 1e-3

@@ -4,7 +4,7 @@ Initialising a whole recording by dead reckoning puts the optimiser far from the
 optimum (DESIGN.md: it converges to wrong minima). Instead the keyframes are initialised
 chunk by chunk (``chunk_s``): each chunk is predicted by IMU preintegration from the end of
 the previous one, then solved with the previous chunk's end state held by tight priors.
-The final Gauss-Newton pass over all factors (``graph.solver``) starts from these values.
+The final Levenberg-Marquardt pass over all factors (``graph.solver``) starts from these values.
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
 from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
 from mario_fg.graph.config import GraphConfig
-from mario_fg.graph.solver import gauss_newton
+from mario_fg.graph.covariance import marginal_covariances
+from mario_fg.graph.solver import levenberg_marquardt
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
 HOLD_SIGMA = 1e-4
@@ -31,7 +32,12 @@ HOLD_SIGMA = 1e-4
 
 @dataclass
 class GraphSolution:
-    """Keyframe trajectory, IMU biases (accel, gyro) per keyframe, and scalar states."""
+    """Keyframe trajectory, IMU biases (accel, gyro) per keyframe, and scalar states.
+
+    With covariances requested: ``pose_cov`` (n, 6, 6) on each keyframe pose's tangent
+    [rotation rad, translation m] (T_true = T_est Exp(xi)) and ``velocity_cov`` (n, 3, 3) in
+    (m/s)^2, W frame (``graph.covariance``).
+    """
 
     trajectory: Trajectory
     accel_bias: np.ndarray
@@ -40,6 +46,8 @@ class GraphSolution:
     hard_iron: np.ndarray | None
     baro_bias: np.ndarray | None
     final_error: float
+    pose_cov: np.ndarray | None = None
+    velocity_cov: np.ndarray | None = None
 
 
 def predict_keyframe(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
@@ -92,15 +100,18 @@ def initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsam
     return values
 
 
-def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: bool = False) -> GraphSolution:
+def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: bool = False, covariances: bool = False) -> GraphSolution:
     """Classical batch estimate of ``rec`` (keyframe trajectory), starting from :func:`initial_state`."""
     config = config or GraphConfig()
     start = initial_state(rec)
-    return solve_graph(rec, build_graph(rec, start, config), start, config, progress)
+    return solve_graph(rec, build_graph(rec, start, config), start, config, progress, covariances)
 
 
-def solve_graph(rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, progress: bool = False) -> GraphSolution:
-    """Chunk-wise initialisation and the global solve of an assembled graph ``cg``.
+def solve_graph(
+    rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, progress: bool = False, covariances: bool = False
+) -> GraphSolution:
+    """Chunk-wise initialisation and the global solve of an assembled graph ``cg``; marginal
+    covariances of the keyframe poses and velocities with ``covariances``.
 
     Factors may reach back beyond a chunk (e.g. 1 s learned displacements): poses before the
     chunk that they touch are held at their current values while the chunk is solved.
@@ -129,10 +140,16 @@ def solve_graph(rec: Recording, cg: ClassicalGraph, start: NavState, config: Gra
             sub.add(gtsam.PriorFactorDouble(PSI0_KEY, values.atDouble(PSI0_KEY), gtsam.noiseModel.Isotropic.Sigma(1, 0.05)))
             sub.add(gtsam.PriorFactorVector(HARD_IRON_KEY, values.atVector(HARD_IRON_KEY), gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
         chunk_values = copy_keys(values, sub.keyVector())
-        solved = gauss_newton(sub, chunk_values, config.max_iterations)
+        solved = levenberg_marquardt(sub, chunk_values, config.max_iterations, config.rel_tol)
         values.update(solved)
-    result = gauss_newton(cg.graph, values, config.max_iterations)
-    return _solution(cg, result)
+    result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol)
+    solution = _solution(cg, result)
+    if covariances:
+        n = len(cg.kf_t)
+        cov = marginal_covariances(cg.graph, result, [X(k) for k in range(n)] + [V(k) for k in range(n)])
+        solution.pose_cov = np.stack([cov[X(k)] for k in range(n)])
+        solution.velocity_cov = np.stack([cov[V(k)] for k in range(n)])
+    return solution
 
 
 def copy_keys(values: gtsam.Values, keys) -> gtsam.Values:

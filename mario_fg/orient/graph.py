@@ -15,7 +15,7 @@ import numpy as np
 from gtsam.symbol_shorthand import B, R
 
 from factors.orientation import mag_heading_factor
-from mario_fg.graph.solver import gauss_newton
+from mario_fg.graph.solver import levenberg_marquardt
 from mario_fg.orient.config import OrientConfig
 
 GAUGE_SIGMA = 10.0
@@ -102,16 +102,16 @@ def solve(
     max_iterations: int,
     rel_tol: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Batch Gauss–Newton with step halving from the initial keyframe rotations (n,3,3) and
-    bias (3,); returns both refined.
+    """Batch Levenberg-Marquardt from the initial keyframe rotations (n,3,3) and bias (3,);
+    returns both refined.
 
-    Uses :func:`mario_fg.graph.solver.gauss_newton` (a hand loop in the calling thread:
+    Uses :func:`mario_fg.graph.solver.levenberg_marquardt` (a hand loop in the calling thread:
     gtsam's optimisers call the Python factors from worker threads, ~25x slower here).
     """
     values = gtsam.Values()
     for k, Rk in enumerate(R_init):
         values.insert(R(k), gtsam.Rot3(Rk))
     values.insert(B(0), np.asarray(bias_init, dtype=np.float64))
-    values = gauss_newton(graph, values, max_iterations, rel_tol)
+    values = levenberg_marquardt(graph, values, max_iterations, rel_tol)
     Rs = np.stack([values.atRot3(R(k)).matrix() for k in range(len(R_init))])
     return Rs, np.asarray(values.atVector(B(0)), dtype=np.float64)
