@@ -43,6 +43,7 @@ def format_table(ev: Evaluation) -> str:
         ("RTE-5s (RMSE)", f(m["rte_5s_rmse"], "m")),
         ("drift", f(m["drift_pct"], "%")),
         ("rotation RMSE", f(m["rot_rmse_deg"], "deg")),
+        ("heading RMSE", f(m["heading_rmse_deg"], "deg")),
     ]
     head = f"alignment: {ev.align}; {ev.n_poses} matched poses over {ev.duration_s:.2f} s, path {ev.path_length_m:.2f} m"
     return "\n".join([head] + [f"  {name:<16} {value}" for name, value in rows])

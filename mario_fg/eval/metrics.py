@@ -9,6 +9,8 @@ On matched samples (see :mod:`mario_fg.eval.association`) after the chosen align
 * ``drift_pct`` = 100 * ||p_est_end - p_gt_end|| / ground-truth path length (official
   MARIO / TLIO code; not the paper text's window-wise ratio).
 * ``rot_rmse_deg``: RMSE of the rotation angle of q_gt^-1 * q_est (aligned), degrees.
+* ``heading_rmse_deg``: RMSE of the wrapped difference of the body forward axis' azimuths
+  (``geometry.heading``; the yaw a magnetometer observes), degrees.
 
 Metrics that cannot be computed (e.g. RTE-5s on a 3 s trajectory) are NaN in memory and
 ``null`` in JSON.
@@ -25,9 +27,9 @@ from scipy.spatial.transform import Rotation
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.eval.alignment import alignment
 from mario_fg.eval.association import associate
-from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
+from mario_fg.geometry import heading, rotation_from_wxyz, wrap_angle, wxyz_from_rotation
 
-METRIC_KEYS = ("ate", "ate_h", "ate_v", "rte_1s", "rte_5s", "rte_1s_rmse", "rte_5s_rmse", "drift_pct", "rot_rmse_deg")
+METRIC_KEYS = ("ate", "ate_h", "ate_v", "rte_1s", "rte_5s", "rte_1s_rmse", "rte_5s_rmse", "drift_pct", "rot_rmse_deg", "heading_rmse_deg")
 RTE_WINDOWS_S = (1.0, 5.0)
 
 
@@ -95,6 +97,12 @@ def rotation_rmse_deg(q_est: np.ndarray, q_gt: np.ndarray) -> float:
     return float(np.degrees(np.sqrt(np.mean(err.magnitude() ** 2))))
 
 
+def heading_rmse_deg(q_est: np.ndarray, q_gt: np.ndarray) -> float:
+    """RMSE of the wrapped forward-axis azimuth difference, degrees."""
+    err = wrap_angle(heading(rotation_from_wxyz(q_est).as_matrix()) - heading(rotation_from_wxyz(q_gt).as_matrix()))
+    return float(np.degrees(np.sqrt(np.mean(err**2))))
+
+
 def evaluate_trajectories(est: Trajectory, gt: Trajectory, align: str = "none") -> Evaluation:
     """All metrics of ``est`` against ``gt`` (matched by timestamp, then aligned by ``align``)."""
     m = associate(est, gt)
@@ -114,6 +122,7 @@ def evaluate_trajectories(est: Trajectory, gt: Trajectory, align: str = "none") 
         metrics[f"{key}_rmse"] = float(np.sqrt(np.mean(e**2))) if len(e) else math.nan
     metrics["drift_pct"] = drift_pct(p_est, m.gt.p)
     metrics["rot_rmse_deg"] = rotation_rmse_deg(q_est, m.gt.q)
+    metrics["heading_rmse_deg"] = heading_rmse_deg(q_est, m.gt.q)
     return Evaluation(
         metrics={k: metrics[k] for k in METRIC_KEYS},
         align=align,

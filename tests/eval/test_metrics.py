@@ -178,3 +178,18 @@ def test_rte_cdf_is_monotone_and_ends_at_one():
     ev = evaluate_trajectories(_traj(t, p + np.random.default_rng(0).normal(0, 0.1, p.shape)), _traj(t, p))
     x, y = rte_cdf(ev.rte_errors["rte_5s"])
     assert np.all(np.diff(x) >= 0) and y[-1] == 1.0 and len(x) == len(t) - 500
+
+
+LEVEL_CPF = Rotation.from_matrix(np.column_stack([[0, 1.0, 0], [0, 0, 1.0], [1.0, 0, 0]]))
+"""CPF (x left, y up, z forward) level and facing world +X."""
+
+
+def test_heading_rmse_sees_yaw_only_and_wraps():
+    t = np.arange(0.0, 4.0, 0.5)
+    gt_rot = Rotation.from_euler("z", np.full((len(t), 1), 3.1)) * LEVEL_CPF
+    p = np.zeros((len(t), 3))
+    yawed = Rotation.from_euler("z", np.where(np.arange(len(t)) % 2 == 0, 0.1, -0.1)[:, None]) * gt_rot
+    gt, est = _traj(t, p, gt_rot), _traj(t, p, yawed)
+    assert evaluate_trajectories(est, gt).metrics["heading_rmse_deg"] == pytest.approx(np.degrees(0.1), rel=1e-9)
+    pitched = gt_rot * Rotation.from_euler("x", np.full((len(t), 1), 0.3))
+    assert evaluate_trajectories(_traj(t, p, pitched), gt).metrics["heading_rmse_deg"] < 1e-9
