@@ -9,6 +9,7 @@ Writes ``OUT.md`` and ``OUT.json``. Needs projectaria-tools and ``../shared/data
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 
 import numpy as np
@@ -30,6 +31,9 @@ REST_WINDOW_S = 0.1
 REST_GYRO_MAX = 0.05
 """rad/s: a window counts as at rest when every |gyro| sample stays below this."""
 UP_WINDOW_S = 0.05
+LAG_MARGIN_S = 0.02
+LAGS_MS = np.arange(-4.0, 4.01, 0.25)
+"""Candidate lags of the primary IMU's stamps behind the secondary's (ms)."""
 BARO_SMOOTH_SAMPLES = 5
 
 
@@ -96,22 +100,75 @@ def attitude_chain(imu: ImuStream) -> Slerp:
     return Slerp(imu.t, Rotation.concatenate(chain))
 
 
+def signed_permutations() -> list[np.ndarray]:
+    """The 48 signed axis permutations (proper and improper)."""
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            P = np.zeros((3, 3))
+            P[range(3), perm] = signs
+            out.append(P)
+    return out
+
+
+def up_vectors(rec: Recording) -> np.ndarray:
+    """Up in B at each mag sample: the secondary IMU's specific force averaged over ±``UP_WINDOW_S``."""
+    f_B = rec.imu2.accel @ rec.imu2.T_B_S[:3, :3].T
+    return np.array([f_B[np.abs(rec.imu2.t - t) <= UP_WINDOW_S].mean(axis=0) for t in rec.mag.t])
+
+
 def mag_frame_spread(rec: Recording) -> dict:
     """RMS spread (µT) of the field carried back to the first body attitude, for candidate mag frames.
 
     A world-fixed field stays constant in B0 = body at t0 only in the right frame; the gyro
-    of ``imu-left`` gives R_B0_B(t).
+    of ``imu-left`` gives R_B0_B(t). Candidates: the three sensor frames, the loader's choice,
+    and (``search``) every signed axis permutation of the device and IMU frames, best first,
+    with the dip each implies. A field and its negative spread alike: the dip's sign (north
+    of the magnetic equator: positive) picks between them.
     """
     chain = attitude_chain(rec.imu2)
     t = rec.mag.t
     ok = (t >= rec.imu2.t[0]) & (t <= rec.imu2.t[-1])
     R0 = chain(t[ok])
-    candidates = {"imu-left": rec.imu2.T_B_S, "imu-right": rec.imu.T_B_S, "device": rec.baro.T_B_S}
+    up = up_vectors(rec)
+
+    def spread(R_B_M: np.ndarray) -> float:
+        m = R0.apply(rec.mag.field[ok] @ R_B_M.T)
+        return float(np.sqrt(np.mean(np.sum((m - m.mean(axis=0)) ** 2, axis=1))))
+
+    frames = {"imu-left": rec.imu2.T_B_S[:3, :3], "imu-right": rec.imu.T_B_S[:3, :3], "device": rec.baro.T_B_S[:3, :3]}
     out = {"rotation_over_span_deg": float(np.degrees((R0[0].inv() * R0[-1]).magnitude())), "samples": int(ok.sum())}
-    for name, T in candidates.items():
-        m = R0.apply(rec.mag.field[ok] @ T[:3, :3].T)
-        out[f"spread_uT_{name}"] = float(np.sqrt(np.mean(np.sum((m - m.mean(axis=0)) ** 2, axis=1))))
+    for name, R in {**frames, "loader": rec.mag.T_B_S[:3, :3]}.items():
+        out[f"spread_uT_{name}"] = spread(R)
+    rows = []
+    for name, R in frames.items():
+        for P in signed_permutations():
+            dip = np.degrees(dip_angle(rec.mag.field @ (R @ P).T, up))
+            rows.append({"frame": name, "P": P.tolist(), "det": round(float(np.linalg.det(P))), "spread_uT": spread(R @ P),
+                         "dip_deg_mean": float(np.mean(dip))})
+    out["search"] = sorted(rows, key=lambda r: (r["spread_uT"], -r["dip_deg_mean"]))[:6]
     return out
+
+
+def imu_lag(rec: Recording) -> dict:
+    """Lag (ms) of the primary IMU's stamps behind the secondary's that best aligns their body rates,
+    on the loader's times (factory offsets applied) and with the relative factory shift undone."""
+    t = rec.imu2.t[(rec.imu2.t > rec.imu.t[0] + LAG_MARGIN_S) & (rec.imu2.t < rec.imu.t[-1] - LAG_MARGIN_S)]
+    w1, w2 = body_rate(rec.imu), interp_columns(t, rec.imu2.t, body_rate(rec.imu2))
+    shifts = rec.metadata["time_shifts_s"]
+    undo_ms = 1e3 * (shifts[rec.imu2.name] - shifts[rec.imu.name])
+
+    def rms(lag_ms: float) -> float:
+        return float(np.sqrt(np.mean(np.sum((interp_columns(t + lag_ms * 1e-3, rec.imu.t, w1) - w2) ** 2, axis=1))))
+
+    def best(offset_ms: float) -> float:
+        return float(LAGS_MS[int(np.argmin([rms(lag + offset_ms) for lag in LAGS_MS]))])
+
+    return {
+        "shifts_applied_ms": {k: 1e3 * v for k, v in shifts.items()},
+        "best_lag_ms_corrected": best(0.0), "rms_at_zero_corrected": rms(0.0),
+        "best_lag_ms_raw": best(-undo_ms), "rms_at_zero_raw": rms(-undo_ms),
+    }
 
 
 def magnetometer(rec: Recording) -> dict:
@@ -121,8 +178,7 @@ def magnetometer(rec: Recording) -> dict:
     the static approximation (no attitude estimate exists on 0.4 s); |f| − g bounds its error.
     """
     field_B = rec.mag.field @ rec.mag.T_B_S[:3, :3].T
-    f_B = rec.imu2.accel @ rec.imu2.T_B_S[:3, :3].T
-    up = np.array([f_B[np.abs(rec.imu2.t - t) <= UP_WINDOW_S].mean(axis=0) for t in rec.mag.t])
+    up = up_vectors(rec)
     psi = np.degrees(mag_heading(field_B, up))
     return {
         "field_norm_uT": np.linalg.norm(field_B, axis=1).tolist(),
@@ -168,6 +224,7 @@ def check(rec: Recording) -> dict:
         "rates": stream_rates(rec),
         "imus": imus,
         "imu_consistency": imu_consistency(rec),
+        "imu_lag": imu_lag(rec),
         "magnetometer": magnetometer(rec),
         "mag_frame_check": mag_frame_spread(rec),
         "barometer": barometer(rec),
@@ -230,6 +287,34 @@ def report(results: dict, command: str) -> str:
         lines.append(f"| {key} | {c['rms_rate_rad_s']:.3f} | {c['rms_difference_rad_s']:.4f} | {c['rms_difference_sensor_frames_rad_s']:.3f} |")
     lines += [
         "",
+        "## Time offsets (factory calibration)",
+        "",
+        "projectaria-tools documents (\"Temporal Alignment of Aria Sensor Data\") that the value valid at device",
+        "time t is the sample series at t + dt_Device_Sensor + 0.5 Δt, dt from the factory calibration per",
+        "accelerometer and gyroscope (`get_time_offset_sec_device_accel/gyro`), and about +5 ms for the Gen1",
+        "magnetometer (none for the barometer). The loader applies them (`mario_fg.data.aria`: times moved to",
+        "the gyro's valid instants, accelerometer interpolated onto them). Check: the lag of the primary IMU's",
+        "stamps behind the secondary's that best aligns the two body rates (0.25 ms grid), with the factory",
+        "shifts and with their relative part undone (raw stamps):",
+        "",
+        "| recording | shifts applied ms (imu-right, imu-left, mag0) | best lag, corrected ms | RMS diff at 0, corrected rad/s | best lag, raw stamps ms | RMS diff at 0, raw rad/s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for key, r in results.items():
+        g = r["imu_lag"]
+        sh = g["shifts_applied_ms"]
+        lines.append(
+            f"| {key} | {sh['imu-right']:+.2f}, {sh['imu-left']:+.2f}, {sh['mag0']:+.2f} | {g['best_lag_ms_corrected']:+.2f} | "
+            f"{g['rms_at_zero_corrected']:.4f} | {g['best_lag_ms_raw']:+.2f} | {g['rms_at_zero_raw']:.4f} |"
+        )
+    lines += [
+        "",
+        "Gen1: the factory offsets predict imu-right 2.16 ms behind imu-left and the gyros agree; applying them",
+        "nearly halves the two-IMU difference. Gen2: the factory offsets are zero; the residual lag is within",
+        "one grid step of the 800 Hz sampling and is left to the graph's clock alignment (`preprocess.time_offset`).",
+    ]
+    lines += [
+        "",
         "## Magnetometer: field, dip, heading (project preprocessing)",
         "",
         "Up vector: the secondary IMU's specific force averaged over ±50 ms, in B (static approximation;",
@@ -251,25 +336,42 @@ def report(results: dict, command: str) -> str:
         "",
         "Magnetometer frame check: Aria calibrations give `mag0` no extrinsic. A world-fixed field carried",
         "back to the first body attitude (gyro of `imu-left`) stays constant only in the right frame;",
-        "RMS spread (µT) for three candidate frames:",
+        "RMS spread (µT) for the three sensor frames and the loader's choice:",
         "",
-        "| recording | rotation over span ° | samples | imu-left frame | imu-right frame | device frame | loader's assumption |",
-        "|---|---|---|---|---|---|---|",
+        "| recording | rotation over span ° | samples | imu-left frame | imu-right frame | device frame | loader | loader's assumption |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, r in results.items():
         f = r["mag_frame_check"]
         lines.append(
             f"| {key} | {f['rotation_over_span_deg']:.1f} | {f['samples']} | {f['spread_uT_imu-left']:.2f} | "
-            f"{f['spread_uT_imu-right']:.2f} | {f['spread_uT_device']:.2f} | {r['assumptions']['mag0']} |"
+            f"{f['spread_uT_imu-right']:.2f} | {f['spread_uT_device']:.2f} | {f['spread_uT_loader']:.2f} | {r['assumptions']['mag0']} |"
         )
     lines += [
         "",
-        "Reading: the Gen2 sample turns enough (36°) to single out the device frame (spread 3.5x smaller);",
-        "the Gen1 sample (16°, 4 samples) cannot tell the frames apart, so the simulator's imu-left",
-        "assumption stays. The dips come out negative (field above the horizon) where a mid-latitude",
-        "Earth field dips +50° to +70°: the samples are short, indoors (|B| up to 67 µT, above Earth's",
-        "field) and the mag frame and sign convention are not verified against a world-fixed reference.",
-        "Until a long recording with MPS confirms them, treat real Aria magnetometer heading as unverified.",
+        "Search over the 48 signed axis permutations P of each frame (mag in B = R_B_frame P m), lowest",
+        "spread first (a field and its negative spread alike; the higher dip is listed first):",
+        "",
+        "| recording | frame | P (rows) | det | spread µT | mean dip ° |",
+        "|---|---|---|---|---|---|",
+    ]
+    for key, r in results.items():
+        for row in r["mag_frame_check"]["search"]:
+            P = "; ".join(" ".join(f"{x:+.0f}" for x in line) for line in row["P"])
+            lines.append(f"| {key} | {row['frame']} | {P} | {row['det']:+d} | {row['spread_uT']:.2f} | {row['dip_deg_mean']:+.1f} |")
+    lines += [
+        "",
+        "Reading. Gen1: every low-spread candidate puts the field 56–68° from the horizontal, where the",
+        "former loader frame (imu-left as is: spread 4.1 µT, dip −12°) could not; the best, the device frame",
+        "turned 180° about y, gives +60°, what a northern mid-latitude field dips (+50° to +70°), at 44.5 µT.",
+        "The negative dip was therefore our frame assumption, not the factory calibration (our rectification",
+        "equals projectaria-tools' `raw_to_rectified`) nor the location; the loader now uses that frame. The",
+        "evidence is 4 samples over a 16° turn: a longer Gen1 recording should confirm it. Gen2: of the",
+        "plain frames the device frame fits best (3.9 µT, dip about −8°, kept by the loader), but permuted",
+        "imu-right / imu-left frames fit better still (1.7–1.9 µT) and agree on a dip of ±42–43°. With a",
+        "65 µT field, above Earth's, the sample is indoors and disturbed, and the best candidates belong to",
+        "different frames, so the Gen2 mag frame and sign stay unverified (loader unchanged), and so does",
+        "real Aria magnetometer heading until a long recording with MPS confirms it.",
     ]
     lines += [
         "",
@@ -288,6 +390,7 @@ def report(results: dict, command: str) -> str:
             f"| {key} | {b['pressure_mean_pa']:.1f} | {b['pressure_ptp_pa']:.2f} | {b['pressure_noise_pa']:.2f} | "
             f"{b['altitude_isa_mean_m']:.1f} | {b['altitude_std_m']:.3f} | {b['altitude_smoothed_std_m']:.3f} | {temp} |"
         )
+    lines += ["", f"Reproduce: `{command}` (deterministic; data: the two VRS samples under `../shared/data/aria`)."]
     return "\n".join(lines) + "\n"
 
 

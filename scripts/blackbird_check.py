@@ -1,10 +1,10 @@
-"""Blackbird preintegration check: short-horizon prediction of GTSAM IMU preintegration on a real
-quadrotor IMU against Vicon.
+"""Blackbird on real quadrotor IMU + Vicon: preintegration check and the learned displacement benchmark.
 
-    python scripts/blackbird_check.py [--out results/blackbird]
+    python scripts/blackbird_check.py [--stride 0.5] [--retrain] [--out results/blackbird]
 
-For every start sample s (every ``--stride`` s) and horizon H: take the Vicon state at s (pose
-and velocity of the IMU in the Z-up Vicon world), preintegrate the IMU over [s, s + H) with the
+Part 1, preintegration. For every start sample s (every ``--stride`` s) and horizon H: take the
+Vicon state at s (pose and velocity of the flight frame B in the Z-up Vicon world; the IMU
+rotated into B, ``mario_fg.data.blackbird``), preintegrate the IMU over [s, s + H) with the
 project's preintegration (``mario_fg.graph.builder.preintegrate``: midpoint rule, CombinedImu
 parameters), predict the state at s + H and compare with Vicon there. Bias: zero (the shared
 files' ``*_bias`` are zero: the data are uncompensated) or a constant bias fitted on ``train/``
@@ -18,8 +18,10 @@ import argparse
 import sys
 from pathlib import Path
 
+import blackbird_benchmark
 import gtsam
 import numpy as np
+import torch
 from scipy.spatial.transform import Rotation
 
 from mario_fg.atomic import write_report
@@ -29,7 +31,9 @@ from mario_fg.geometry import GRAVITY_W, rotation_from_wxyz
 from mario_fg.graph.builder import preintegrate
 from mario_fg.graph.config import GraphConfig
 from mario_fg.paths import data_root
+from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
+MODEL_DIR = "results/blackbird_model"
 HORIZONS_S = (0.5, 1.0, 2.0)
 SPLITS = ("train", "val")
 
@@ -90,8 +94,14 @@ def prediction_errors(rec: Recording, horizon_s: float, stride_s: float, bias: g
     }
 
 
+def body_frame(rec: Recording) -> Recording:
+    """``rec`` with its IMU expressed in B (the flight frame of the Vicon poses)."""
+    rec.imu = imu_at_body_origin(rec.imu)
+    return rec
+
+
 def run(root: Path, stride_s: float) -> dict:
-    recs = {s: load_blackbird(root / s) for s in SPLITS}
+    recs = {s: body_frame(load_blackbird(root / s)) for s in SPLITS}
     b_a, b_g = fit_constant_bias(recs["train"])
     biases = {"zero": gtsam.imuBias.ConstantBias(), "train-fitted": gtsam.imuBias.ConstantBias(b_a, b_g)}
     gravity_check = {}
@@ -129,11 +139,12 @@ def report(res: dict, command: str) -> str:
         lines.append(f"| {s} | {info['duration_s']:.1f} | {info['path_m']:.1f} | {info['imu_rate_hz']:.1f} | {', '.join(f'{x:+.3f}' for x in g)} |")
     lines += [
         "",
-        "The gravity check (+9.8 on z only) confirms a Z-up world with the quaternions as R_W_IMU.",
+        "The gravity check (+9.8 on z only) confirms a Z-up world with the Vicon quaternions as R_W_IMU",
+        "(the loader turns them into R_W_B = R_W_IMU R_IMU_B, B the flight frame; R f is the same).",
         "",
         f"Windows start every {res['stride_s']:g} s; each starts from the Vicon state and predicts H ahead with",
         "`PreintegratedCombinedMeasurements.predict` (project preintegration: midpoint rule, g = 9.81).",
-        f"Train-fitted constant bias (IMU frame): accel {', '.join(f'{x:+.3f}' for x in b['accel_m_s2'])} m/s², "
+        f"Train-fitted constant bias (in B): accel {', '.join(f'{x:+.3f}' for x in b['accel_m_s2'])} m/s², "
         f"gyro {', '.join(f'{x:+.4f}' for x in b['gyro_rad_s'])} rad/s.",
         "",
         "| split | bias | H s | windows | position error m: mean / median / p95 | velocity error m/s median | rotation error ° median | const.-velocity position error m median | const.-attitude rotation ° median |",
@@ -147,21 +158,81 @@ def report(res: dict, command: str) -> str:
             f"{r['velocity_m_s']['median']:.3f} | {r['rotation_deg']['median']:.3f} | {r['const_velocity_position_m']['median']:.3f} | "
             f"{r['const_attitude_rotation_deg']['median']:.2f} |"
         )
-    lines += [
+    return "\n".join(lines + learned_report(res["learned"], command)) + "\n"
+
+
+def learned_report(res: dict, command: str) -> list[str]:
+    """Part 2 of the report: the displacement network and the estimators on ``val/``."""
+    m, v, g = res["model"], res["val"], res["graph_selection"]
+    sel = m["selection"]
+    lines = [
         "",
-        "Not done here: the learned displacement network trained on `train/` and the graph on `val/` against",
-        "strapdown (issue 7) need the trained models of the networks issue.",
+        "## Learned displacement network (trained on `train/`, evaluated on `val/`)",
+        "",
+        f"TLIO backbone (sensors `base`, {m['params']} parameters, {m['file_bytes'] / 1e6:.2f} MB: "
+        f"`{MODEL_DIR}/{blackbird_benchmark.MODEL_FILE}`, record in `{MODEL_DIR}/model.json`), trained by",
+        f"`{m['command']}` with the project's training loop (seed {m['seed']}, CPU, {m['threads']} thread, "
+        f"{m['train_seconds']:.0f} s): 1 s windows every 25 ms",
+        f"of the first {m['fit_s']:g} s of `train/`, Vicon attitude, TLIO bias and tilt augmentation, no yaw augmentation;",
+        f"best epoch {m['best_epoch']} chosen on the last {m['select_s']:.1f} s of `train/` (displacement error "
+        f"{sel['err_norm_m']:.3f} m per 1 s window, mean |d| {sel['target_norm_m']:.2f} m).",
+        "`val/` is seen only here. Frames: features and targets in the heading frame of the flight frame B",
+        "(`docs/real_data.md`, Blackbird). At test time the attitude is gyro integration from the Vicon start",
+        "(no magnetometer); the oracle row feeds Vicon attitude instead (a diagnostic, not an estimator).",
+        "",
+        f"Graph: 10 Hz keyframes, IMU preintegration + {v['displacement_factors']} learned displacement factors "
+        "(`mario_fg.graph.learned`: `add_learned_factors`, which has no calibration entry for this model and",
+        "applies the uncalibrated overlap factor x10; or its measurements with the variance calibrated on the selection",
+        f"part of `train/`: NEES scale {g['nees_scale']:.2f} x the same overlap factor). IMU noise scale chosen on that part by ATE:",
+        "",
+        "| learned variance | " + " | ".join(f"ATE m at IMU noise x{k}" for k in g["uncalibrated"]["ate_m"]) + " | chosen |",
+        "|---|" + "---|" * (len(g["uncalibrated"]["ate_m"]) + 1),
+        *(f"| {name} | " + " | ".join(f"{a:.3f}" for a in g[name]["ate_m"].values()) + f" | x{g[name]['imu_noise_scale']:g} |"
+          for name in ("uncalibrated", "calibrated")),
+        "",
+        f"`val/`: {v['duration_s']:.1f} s. Start state from Vicon, no alignment.",
+        "",
+        "| estimator | ATE m | RTE-1s m | RTE-5s m | drift % | rot. RMSE ° | poses |",
+        "|---|---|---|---|---|---|---|",
     ]
-    return "\n".join(lines) + "\n"
+    for name, e in v["estimators"].items():
+        lines.append(f"| {name} | {e['ate']:.3f} | {e['rte_1s']:.3f} | {e['rte_5s']:.3f} | {e['drift_pct']:.2f} | {e['rot_rmse_deg']:.2f} | {e['poses']} |")
+    e = v["estimators"]
+    sd, net = e["strapdown"], e["network alone (gyro attitude)"]
+    graphs = {k: x for k, x in e.items() if k.startswith("graph + ")}
+    best = min(graphs, key=lambda k: graphs[k]["ate"])
+    rot = ", ".join(f"{x['rot_rmse_deg']:.1f}" for x in graphs.values())
+    return lines + [
+        "",
+        "Reading: without aiding, strapdown (and the IMU-only graph, which has nothing to fix the biases with)",
+        f"drifts to {sd['ate']:.1f} m ATE in 30 s. The learned displacements bring the graph to {graphs[best]['ate']:.2f} m "
+        f"(`{best}`) and the network",
+        f"alone to {net['ate']:.2f} m; Vicon attitude gains the network little ({e['network alone (Vicon attitude, oracle)']['ate']:.2f} m), "
+        "so its own error dominates.",
+        f"But the graph's attitude gets worse than the gyro's ({rot}° against {sd['rot_rmse_deg']:.1f}° rotation RMSE):",
+        f"calibrating the learned variance changes little (NEES scale {g['nees_scale']:.2f}: the network's per-window variances",
+        "are about right; what the overlap factor should be is not measured). A displacement factor constrains",
+        "position and yaw only, so roll and pitch rest on the IMU factors, which the larger IMU noise loosens: a",
+        "likely, untested explanation. RTE-1s of the graphs is also worse than the network's alone.",
+        "Missed: a graph that beats the network alone on every metric.",
+        "One 30 s sequence: no error bars.",
+        "",
+        f"Reproduce: `{command}` (data `../shared/data/blackbird` train/ and val/; training seed "
+        f"{m['seed']}; the model is reused unless `--retrain`, which retrains it bit for bit on CPU).",
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stride", type=float, default=0.5, help="seconds between window starts (default 0.5)")
+    parser.add_argument("--retrain", action="store_true", help="retrain the displacement network (about 10 min on one core)")
     parser.add_argument("--out", default="results/blackbird", help="output path without extension")
     args = parser.parse_args(argv)
-    res = run(data_root() / "blackbird", args.stride)
+    torch.set_num_threads(1)
     command = "python scripts/blackbird_check.py" + ("" if args.stride == 0.5 else f" --stride {args.stride:g}")
+    command += " --retrain" if args.retrain else ""
+    res = run(data_root() / "blackbird", args.stride)
+    res["learned"] = blackbird_benchmark.run(Path(MODEL_DIR), args.retrain, command)
     command += "" if args.out == "results/blackbird" else f" --out {args.out}"
     text = report(res, command)
     write_report(args.out, res, text)

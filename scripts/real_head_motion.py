@@ -8,7 +8,11 @@ Trajectory: ``aria/gen1_mps_sample/closed_loop_trajectory.csv`` (11.4 s, 7.7 m w
 smoothed and splined by ``mario_fg.sim.virtual``. Sensors: the simulator's models (noise, scale,
 misalignment, time offsets, mag/baro errors) with the random turn-on biases switched off and
 replaced by the per-frame biases of ``online_calibration.jsonl`` of the same recording
-(interpolated in time, raw sensor axes). Writes ``OUT.md`` and ``OUT.json``.
+(interpolated in time, raw sensor axes). Estimators: strapdown, the classical graph per sensor
+set, and with the shipped networks (``mario_fg/weights``, trained on the simulated benchmark
+only): each backbone alone (base, all) and in the three learned graphs (``all``); a variant
+that raises :class:`InputError` (e.g. a backbone a graph does not accept) is listed as n/a.
+Writes ``OUT.md`` and ``OUT.json``.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from mario_fg.atomic import write_report
 from mario_fg.commands.estimate import estimate
@@ -27,6 +32,7 @@ from mario_fg.data.mps import ground_truth_from_mps, read_mps_trajectory, read_o
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.resample import interp_columns
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory
+from mario_fg.errors import InputError
 from mario_fg.eval.metrics import aggregate, evaluate_trajectories
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.paths import data_root
@@ -35,16 +41,27 @@ from mario_fg.sim.device import T_DEVICE_CPF
 from mario_fg.sim.virtual import trajectory_from_poses, virtual_recording
 
 MPS_SAMPLE = "aria/gen1_mps_sample"
-VARIANTS: tuple[tuple[str, str], ...] = (
-    ("strapdown", "base"),
-    ("classical", "base"),
-    ("classical", "sec-imu"),
-    ("classical", "baro"),
-    ("classical", "mag"),
-    ("classical", "all"),
+BACKBONES = ("tlio", "eqnio", "airio", "ronin")
+CLASSICAL: tuple[tuple[str, str, str], ...] = (
+    ("strapdown", "base", ""),
+    ("classical", "base", ""),
+    ("classical", "sec-imu", ""),
+    ("classical", "baro", ""),
+    ("classical", "mag", ""),
+    ("classical", "all", ""),
 )
-CONTROLS: tuple[tuple[str, str], ...] = (("strapdown", "base"), ("classical", "base"), ("classical", "baro"))
+LEARNED: tuple[tuple[str, str, str], ...] = (
+    *(("network", s, b) for b in BACKBONES for s in ("base", "all")),
+    *((m, "all", b) for m in ("network-fused", "graph-fused", "hybrid") for b in BACKBONES),
+    ("graph-fused", "baro", "tlio"),
+)
+"""(method, sensors, backbone) of the shipped networks: alone, and in the three learned graphs
+(``all``; and graph-fused TLIO with ``baro``: the analytic factors without the magnetometer)."""
+VARIANTS = CLASSICAL + LEARNED
+CONTROLS: tuple[tuple[str, str, str], ...] = (("strapdown", "base", ""), ("classical", "base", ""), ("classical", "baro", ""))
 """Rerun without any turn-on bias: how much of the error the real biases cause."""
+ROWS = [(v, False) for v in VARIANTS] + [(v, True) for v in CONTROLS]
+"""Every (variant, is-control) run, in table order."""
 TABLE_KEYS = ("ate", "ate_h", "ate_v", "rte_1s", "rte_5s", "drift_pct", "rot_rmse_deg")
 
 
@@ -89,10 +106,16 @@ def open_loop_reference(folder: Path) -> dict:
     return ev.metrics
 
 
+def variant_key(method: str, sensors: str, backbone: str, control: bool = False) -> str:
+    """``method/sensors[/backbone][/no-bias]``."""
+    return "/".join([method, sensors] + ([backbone] if backbone else []) + (["no-bias"] if control else []))
+
+
 def run(seeds: list[int], folder: Path) -> dict:
-    keys = [f"{m}/{s}" for m, s in VARIANTS] + [f"{m}/{s}/no-bias" for m, s in CONTROLS]
+    keys = [variant_key(*v, control=c) for v, c in ROWS]
     per_variant: dict[str, list] = {k: [] for k in keys}
     walls: dict[str, list[float]] = {k: [] for k in keys}
+    unavailable: dict[str, str] = {}
     info = {}
     for seed in seeds:
         rec, t0_ns = real_head_recording(folder, seed)
@@ -100,10 +123,18 @@ def run(seeds: list[int], folder: Path) -> dict:
         info = {"duration_s": rec.duration, "path_m": float(np.sum(np.linalg.norm(np.diff(rec.ground_truth.p, axis=0), axis=1))),
                 "online_biases": rec.metadata["online_biases"], "mps_t0_ns": t0_ns}
         gt = ground_truth_trajectory(rec.ground_truth)
-        runs = [(rec, m, s, f"{m}/{s}") for m, s in VARIANTS] + [(control, m, s, f"{m}/{s}/no-bias") for m, s in CONTROLS]
-        for rec_k, method, sensors, key in runs:
+        for (method, sensors, backbone), is_control in ROWS:
+            key = variant_key(method, sensors, backbone, is_control)
+            rec_k = control if is_control else rec
+            if key in unavailable:
+                continue
             start = time.perf_counter()
-            est: Trajectory = estimate(rec_k, method, sensors)
+            try:
+                est: Trajectory = estimate(rec_k, method, sensors, backbone=backbone or "tlio")
+            except InputError as exc:
+                unavailable[key] = str(exc)
+                print(f"seed {seed} {key}: n/a ({exc})", flush=True)
+                continue
             walls[key].append(time.perf_counter() - start)
             per_variant[key].append(evaluate_trajectories(est, gt))
             print(f"seed {seed} {key}: ATE {per_variant[key][-1].metrics['ate']:.3f} m", flush=True)
@@ -111,7 +142,8 @@ def run(seeds: list[int], folder: Path) -> dict:
         "seeds": seeds,
         "recording": info,
         "variants": {k: {"aggregate": aggregate(v), "per_seed": [e.metrics for e in v], "wall_s_mean": float(np.mean(walls[k]))}
-                     for k, v in per_variant.items()},
+                     for k, v in per_variant.items() if k not in unavailable and v},
+        "unavailable": unavailable,
         "mps_open_loop_vs_closed_loop_se3": open_loop_reference(folder),
     }
 
@@ -119,6 +151,28 @@ def run(seeds: list[int], folder: Path) -> dict:
 def _cell(agg: dict, key: str) -> str:
     m, s = agg[key]["mean"], agg[key]["std"]
     return "n/a" if m is None else f"{m:.3f} ± {s:.3f}"
+
+
+def summary(res: dict) -> list[str]:
+    """Plain reading of the table: best of each family by mean ATE, against strapdown."""
+    v = res["variants"]
+    ate = {k: x["aggregate"]["ate"]["mean"] for k, x in v.items() if not k.endswith("no-bias")}
+    families = {"classical": "classical/", "network alone": "network/", "network-fused": "network-fused/",
+                "graph-fused": "graph-fused/", "hybrid": "hybrid/"}
+    ref = ate["strapdown/base"]
+    lines = ["## Reading", "", f"Mean ATE of strapdown: {ref:.3f} m. Best of each family (mean ATE over the seeds):", ""]
+    for name, prefix in families.items():
+        keys = [k for k in ate if k.startswith(prefix)]
+        if keys:
+            best = min(keys, key=ate.get)
+            lines.append(f"- {name}: `{best}` {ate[best]:.3f} m ({100.0 * (ate[best] / ref - 1.0):+.0f} % vs strapdown)")
+    mag_cost = {k: ate[k.replace("/all", "/baro")] for k in ("classical/all", "graph-fused/all/tlio")
+                if k.replace("/all", "/baro") in ate and k in ate}
+    if mag_cost:
+        lines += ["", "Magnetometer factors, `all` against `baro` (mean ATE m): " + ", ".join(
+            f"`{k}` {ate[k]:.3f} vs {b:.3f}" for k, b in mag_cost.items()) + "."]
+    lines += ["", "One 11.4 s walk: differences within a seed-to-seed std are not significant."]
+    return lines
 
 
 def report(res: dict, command: str) -> str:
@@ -148,16 +202,23 @@ def report(res: dict, command: str) -> str:
         "Estimators (`mario_fg.commands.estimate.estimate`), start state from the ground truth, no alignment;",
         f"mean ± std over noise seeds {res['seeds']} (same trajectory and biases, new sensor noise). RTE: mean over",
         "windows. The classical graph: 10 Hz keyframes, `CombinedImuFactor` on the primary IMU plus the factors of",
-        "the sensor set (docs/factors.md).",
+        "the sensor set (docs/factors.md). Learned rows use the shipped networks (`mario_fg/weights/`, trained on the",
+        "simulated benchmark only, never on this walk): `network` integrates the backbone alone (attitude from the",
+        "orientation smoother), `network-fused` = the fused network's factors + IMU preintegration, `graph-fused` =",
+        "the IMU-only network + the analytic factors of the sensor set (+ PoseNet gait cues), `hybrid` = both.",
         "",
-        "| method | sensors | ATE m | ATE horiz. m | ATE vert. m | RTE-1s m | RTE-5s m | drift % | rot. RMSE ° | wall s |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| method | backbone | sensors | ATE m | ATE horiz. m | ATE vert. m | RTE-1s m | RTE-5s m | drift % | rot. RMSE ° | wall s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for key, v in res["variants"].items():
-        method, sensors, *control = key.split("/")
-        cells = " | ".join(_cell(v["aggregate"], k) for k in TABLE_KEYS)
+    for (method, sensors, backbone), control in ROWS:
+        key = variant_key(method, sensors, backbone, control)
         label = f"{method} (control: no bias)" if control else method
-        lines.append(f"| {label} | {sensors} | {cells} | {v['wall_s_mean']:.2f} |")
+        if key in res["unavailable"]:
+            lines.append(f"| {label} | {backbone or '–'} | {sensors} | " + " | ".join("n/a" for _ in TABLE_KEYS) + " | – |")
+            continue
+        v = res["variants"][key]
+        cells = " | ".join(_cell(v["aggregate"], k) for k in TABLE_KEYS)
+        lines.append(f"| {label} | {backbone or '–'} | {sensors} | {cells} | {v['wall_s_mean']:.2f} |")
     ol = res["mps_open_loop_vs_closed_loop_se3"]
     lines += [
         "",
@@ -165,10 +226,12 @@ def report(res: dict, command: str) -> str:
         "",
         f"Reference: MPS open-loop VIO (cameras + IMU) against the closed loop, SE(3)-aligned: ATE {ol['ate']:.3f} m,",
         f"RTE-1s {ol['rte_1s']:.3f} m, rotation RMSE {ol['rot_rmse_deg']:.2f}°.",
-        "",
-        "Not run here: the learned variants (`network`, `network-fused`, `graph-fused`, `hybrid`) need the trained",
-        "models of the networks issue; the sensor set `+Pose` needs PoseNet.",
     ]
+    if res["unavailable"]:
+        lines += ["", "Not available (InputError when run):", ""]
+        lines += [f"- `{k}`: {msg}" for k, msg in res["unavailable"].items()]
+    lines += ["", *summary(res), "", f"Reproduce: `{command}` (noise seeds {res['seeds']}; data `../shared/data/{MPS_SAMPLE}`:",
+              "closed-loop trajectory and online calibration; networks: the shipped `mario_fg/weights/`, see its `index.json`)."]
     return "\n".join(lines) + "\n"
 
 
@@ -177,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--out", default="results/real_head_motion", help="output path without extension")
     args = parser.parse_args(argv)
+    torch.set_num_threads(1)
     res = run(args.seeds, data_root() / MPS_SAMPLE)
     command = "python scripts/real_head_motion.py" + ("" if args.seeds == [0, 1, 2] else " --seeds " + " ".join(map(str, args.seeds)))
     command += "" if args.out == "results/real_head_motion" else f" --out {args.out}"

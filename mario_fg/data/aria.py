@@ -6,17 +6,28 @@ only when a VRS file is read. What is read, and how (see ``docs/real_data.md``):
 * ``imu-right`` (primary, Gen1 ~1 kHz, Gen2 800 Hz) and ``imu-left`` (secondary, 800 Hz):
   rectified with the factory calibration, rectified = M⁻¹ (raw − b) per sensor (the model
   of projectaria-tools' ``raw_to_rectified_accel/gyro``, vectorised); m/s², rad/s, °C when
-  the sensor reports a temperature (Gen2). The factory accelerometer/gyroscope time offsets
-  (1–4 ms) are not applied; they are kept in the metadata.
+  the sensor reports a temperature (Gen2).
+* Time offsets (projectaria-tools, "Temporal Alignment of Aria Sensor Data"): the true value
+  at device time t is the sample series at t + dt_Device_Sensor + 0.5 Δt (Δt the nominal
+  sampling period), dt from the factory calibration per accelerometer and gyroscope. Each IMU's
+  times are moved to the gyroscope's valid instants, t = stamp − dt_gyro − 0.5 Δt, and the
+  accelerometer is interpolated onto them. On the Gen1 sample this predicts imu-right 2.16 ms
+  behind imu-left; the gyros' cross-fit finds 2.25 ms (``scripts/aria_sensor_check.py``).
+  ``mag0``: Gen1 t = stamp − 5 ms (the documented estimate); Gen2 none documented. ``baro0``:
+  undetermined, none applied. The shifts added to the stamps (s) are in ``metadata["time_shifts_s"]``.
 * ``mag0``: rectified the same way, Tesla → µT.
 * ``baro0``: rectified with the factory linear model (slope, offset), Pa; its temperature °C
   when the sensor reports one (Gen2 writes zeros: dropped).
 * Extrinsics in the CPF body frame: T_B_S = T_CPF_Device · T_Device_S with T_CPF_Device the
   inverse of the factory ``get_transform_device_cpf()``. The magnetometer and barometer have
-  no factory extrinsic. Gen1: ``mag0`` is taken as aligned and co-located with ``imu-left``
-  (the simulator's assumption, ``mario_fg.sim.device``; the 0.4 s sample cannot tell). Gen2:
-  ``mag0`` is taken as aligned with the device frame, the frame in which the shared Gen2
-  sample's field stays constant while the glasses turn by 36° (``scripts/aria_sensor_check.py``).
+  no factory extrinsic. Gen1: ``mag0`` is taken as the device frame turned 180° about its y
+  axis (x and z reversed), at the device origin: of the 48 signed axis permutations of the
+  device and IMU frames this keeps the Gen1 sample's field most constant while the head
+  turns, and gives a dip of +60° (northern mid-latitudes: +50° to +70°); the former
+  ``imu-left`` assumption left a 3.7x larger spread and a −12° dip (``results/aria_sensor_check.md``).
+  Gen2: ``mag0`` is taken as aligned with the device frame, the frame in which the shared Gen2
+  sample's field stays constant while the glasses turn by 36° (its dip, about −8° in a
+  65 µT indoor field, cannot confirm the sign).
   The barometer sits at the device origin (only its height matters).
 * Times: ``capture_timestamp_ns`` on the device clock; ``Recording.start_ns`` is the first
   sample of any stream read, so every stream starts at t >= 0 s.
@@ -114,15 +125,16 @@ def factory_extrinsics(calib, device_version: str) -> dict[str, np.ndarray]:
     """
     T_cpf_device = np.linalg.inv(calib.get_transform_device_cpf().to_matrix())
     out = {label: T_cpf_device @ calib.get_imu_calib(label).get_transform_device_imu().to_matrix() for label in calib.get_imu_labels()}
-    if device_version == "Gen1" and SECONDARY_IMU in out:
-        out[MAG_LABEL] = out[SECONDARY_IMU].copy()
-    else:
-        out[MAG_LABEL] = T_cpf_device.copy()
+    out[MAG_LABEL] = T_cpf_device @ (GEN1_T_DEVICE_MAG if device_version == "Gen1" else np.eye(4))
     out[BARO_LABEL] = T_cpf_device
     return out
 
 
-MAG_FRAME_ASSUMPTION = {"Gen1": "aligned and co-located with imu-left", "Gen2": "aligned with the device frame, at its origin"}
+GEN1_T_DEVICE_MAG = np.diag([-1.0, 1.0, -1.0, 1.0])
+"""Gen1 ``mag0`` in the device frame: turned 180° about device y (module docstring)."""
+MAG_FRAME_ASSUMPTION = {"Gen1": "device frame turned 180° about y, at its origin", "Gen2": "aligned with the device frame, at its origin"}
+MAG_TIME_OFFSET_S = {"Gen1": 0.005}
+"""dt_Device_Mag: the measurement valid at t is the sample stamped t + dt (Gen1 documentation)."""
 
 
 def _stream_id(provider, label: str):
@@ -137,6 +149,20 @@ def _temperature(values: np.ndarray) -> np.ndarray | None:
     if len(values) == 0 or not np.all(np.isfinite(values)) or np.all(values == 0.0):
         return None
     return values
+
+
+def imu_valid_times(stamp_ns: np.ndarray, accel: np.ndarray, dt_accel: float, dt_gyro: float, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Device times (ns) at which the gyro samples are valid, and the accelerometer interpolated there.
+
+    Valid time of a sample stamped s: s − dt − 0.5 ``period_s`` (module docstring), dt per sensor (s).
+    """
+    t_gyro = stamp_ns - int(round((dt_gyro + 0.5 * period_s) * 1e9))
+    if len(stamp_ns) < 2:
+        return t_gyro, accel
+    shift_ns = (dt_accel - dt_gyro) * 1e9
+    t_accel = (stamp_ns - stamp_ns[0]) - shift_ns
+    grid = (t_gyro - t_gyro[0]).astype(np.float64)
+    return t_gyro, np.column_stack([np.interp(grid, t_accel, accel[:, k]) for k in range(3)])
 
 
 def _read_imu(provider, calib, label: str, sid, T_B_S: np.ndarray) -> tuple[np.ndarray, ImuStream]:
@@ -155,11 +181,15 @@ def _read_imu(provider, calib, label: str, sid, T_B_S: np.ndarray) -> tuple[np.n
     ic = calib.get_imu_calib(label)
     accel = _model(ic.get_accel_model()).rectify(raw[valid, :3])
     gyro = _model(ic.get_gyro_model()).rectify(raw[valid, 3:])
+    period = 1.0 / float(provider.get_nominal_rate_hz(sid))
+    t_valid, accel = imu_valid_times(
+        t_ns[valid], accel, float(ic.get_time_offset_sec_device_accel()), float(ic.get_time_offset_sec_device_gyro()), period
+    )
     stream = ImuStream(name=label, t=np.empty(0), gyro=gyro, accel=accel, T_B_S=T_B_S, temperature=_temperature(temp[valid]))
-    return t_ns[valid], stream
+    return t_valid, stream
 
 
-def _read_mag(provider, calib, sid, T_B_S: np.ndarray) -> tuple[np.ndarray, MagStream]:
+def _read_mag(provider, calib, sid, T_B_S: np.ndarray, offset_s: float) -> tuple[np.ndarray, MagStream]:
     n = provider.get_num_data(sid)
     t_ns = np.empty(n, dtype=np.int64)
     raw = np.empty((n, 3))
@@ -170,7 +200,7 @@ def _read_mag(provider, calib, sid, T_B_S: np.ndarray) -> tuple[np.ndarray, MagS
         raw[i] = d.mag_tesla
         valid[i] = d.mag_valid
     field = _model(calib.get_magnetometer_calib(MAG_LABEL).get_model()).rectify(raw[valid]) * TESLA_TO_MICROTESLA
-    return t_ns[valid], MagStream(name=MAG_LABEL, t=np.empty(0), field=field, T_B_S=T_B_S)
+    return t_ns[valid] - int(round(offset_s * 1e9)), MagStream(name=MAG_LABEL, t=np.empty(0), field=field, T_B_S=T_B_S)
 
 
 def _read_baro(provider, calib, sid, T_B_S: np.ndarray) -> tuple[np.ndarray, BaroStream]:
@@ -237,11 +267,13 @@ def load_vrs(
         if sids[SECONDARY_IMU] is not None:
             times["imu2"], streams["imu2"] = _read_imu(provider, calib, SECONDARY_IMU, sids[SECONDARY_IMU], ext[SECONDARY_IMU])
         if sids[MAG_LABEL] is not None:
-            times["mag"], streams["mag"] = _read_mag(provider, calib, sids[MAG_LABEL], ext[MAG_LABEL])
+            times["mag"], streams["mag"] = _read_mag(provider, calib, sids[MAG_LABEL], ext[MAG_LABEL], MAG_TIME_OFFSET_S.get(version, 0.0))
         if sids[BARO_LABEL] is not None:
             times["baro"], streams["baro"] = _read_baro(provider, calib, sids[BARO_LABEL], ext[BARO_LABEL])
         nominal = {label: float(provider.get_nominal_rate_hz(sid)) for label, sid in sids.items() if sid is not None}
         meta_calib = _calibration_metadata(calib)
+    shifts = {label: f["time_offset_s_device_gyro"] + 0.5 / nominal[label] for label, f in meta_calib["imu_factory"].items() if label in nominal}
+    shifts[MAG_LABEL] = MAG_TIME_OFFSET_S.get(version, 0.0)
     if len(times["imu"]) == 0:
         raise InputError(f"{source}: stream '{PRIMARY_IMU}': no valid samples")
     start_ns = int(min(t[0] for t in times.values() if len(t)))
@@ -253,6 +285,7 @@ def load_vrs(
         "nominal_rate_hz": nominal,
         "rectification": "factory",
         "calibration": meta_calib,
+        "time_shifts_s": {k: -v for k, v in shifts.items()},
         "assumptions": {"mag0": MAG_FRAME_ASSUMPTION.get(version, MAG_FRAME_ASSUMPTION["Gen2"]), "baro0": "at the device origin"},
     }
     rec = Recording(start_ns=start_ns, metadata=metadata, **streams)

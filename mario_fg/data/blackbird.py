@@ -9,7 +9,13 @@ One folder per sequence (the shared ``blackbird/train`` and ``blackbird/val``):
   Vicon world (Z up, gravity −Z: checked in ``scripts/blackbird_check.py``) and its velocity
   in that world, on the same 100 Hz stamps.
 
-The body frame B is the IMU frame here (T_B_S = identity): a quadrotor has no CPF.
+The IMU frame S is forward-right-down with the flight direction along S −y (the quadrotor flies
+yaw-forward: in ``train/`` the unit velocity averages (0.11, −0.78, −0.10) in S at speeds above
+1 m/s, and the mean specific force is along S −z). A quadrotor has no CPF, so the body frame B
+is a CPF-like flight frame, +X left (S −x), +Y up (S −z), +Z forward (S −y): the features'
+heading frame (azimuth of B +Z) is then the flight direction and well defined in hover, where
+S's own +Z is vertical. ``T_B_S`` holds that rotation (no lever arm); ground truth is the pose
+of B, ``q_W_B = q_W_S R_S_B``.
 """
 
 from __future__ import annotations
@@ -19,13 +25,17 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from mario_fg.data.recording import GroundTruth, ImuStream, Recording
 from mario_fg.errors import InputError
+from mario_fg.geometry import wxyz_from_rotation
 
 IMU_FILE = "data.hdf5"
 GROUND_TRUTH_FILE = "stamped_groundtruth_imu.txt"
 IMU_NAME = "blackbird-imu"
+R_B_S = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0]])
+"""Rotation of IMU-frame vectors into the flight frame B (see the module docstring)."""
 
 
 def _stamp_ns(text: str) -> int:
@@ -76,12 +86,16 @@ def load_blackbird(folder: str | os.PathLike, validate: bool = True) -> Recordin
     start_ns = int(gt_ns[0])
     whole = np.floor(ts[0])
     imu_ns = np.rint((ts - whole) * 1e9).astype(np.int64) + int(whole) * 1_000_000_000
-    q_xyzw = gt[:, 3:7] / np.linalg.norm(gt[:, 3:7], axis=1, keepdims=True)
+    r_W_S = Rotation.from_quat(gt[:, 3:7] / np.linalg.norm(gt[:, 3:7], axis=1, keepdims=True))
+    T_B_S = np.eye(4)
+    T_B_S[:3, :3] = R_B_S
     rec = Recording(
-        imu=ImuStream(name=IMU_NAME, t=(imu_ns - start_ns) * 1e-9, gyro=gyro, accel=accel),
-        ground_truth=GroundTruth(t=(gt_ns - start_ns) * 1e-9, p=gt[:, :3], q=q_xyzw[:, [3, 0, 1, 2]], v=gt[:, 7:10]),
+        imu=ImuStream(name=IMU_NAME, t=(imu_ns - start_ns) * 1e-9, gyro=gyro, accel=accel, T_B_S=T_B_S),
+        ground_truth=GroundTruth(
+            t=(gt_ns - start_ns) * 1e-9, p=gt[:, :3], q=wxyz_from_rotation(r_W_S * Rotation.from_matrix(R_B_S.T)), v=gt[:, 7:10]
+        ),
         start_ns=start_ns,
-        metadata={"source": f"blackbird ({d})", "body_frame": "IMU frame (T_B_S = identity)"},
+        metadata={"source": f"blackbird ({d})", "body_frame": "flight frame: +X left, +Y up, +Z forward (S -x, -z, -y)"},
     )
     if validate:
         rec.validate(str(d))

@@ -1,63 +1,33 @@
 """Virtual sensors on an external trajectory, e.g. a real head trajectory from Aria MPS.
 
-``read_mps_trajectory`` parses an MPS ``closed_loop_trajectory.csv`` (columns
-``tracking_timestamp_us``, ``tx/ty/tz_world_device``, ``qx/qy/qz/qw_world_device``: pose of
-the Aria *device* frame in the MPS world, Z up) and converts it to the CPF:
+``mps_cpf_poses`` reads an MPS ``closed_loop_trajectory.csv`` with :mod:`mario_fg.data.mps`
+(pose of the Aria *device* frame in the MPS world, Z up) and converts it to the CPF:
 ``T_W_CPF = T_W_Device @ T_Device_CPF``. The poses are lightly smoothed and resampled
 before the quintic spline, so accelerations do not amplify the MPS pose noise.
 """
 
 from __future__ import annotations
 
-import csv
 import os
-from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
-from scipy.spatial.transform import Rotation
 
+from mario_fg.data.mps import ground_truth_from_mps, read_mps_trajectory
 from mario_fg.data.recording import GroundTruth, Recording
-from mario_fg.errors import InputError
+from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.sim.config import SimConfig
 from mario_fg.sim.device import T_DEVICE_CPF
 from mario_fg.sim.simulate import sensors_on_trajectory, site_metadata
 from mario_fg.sim.trajectory import DeviceTrajectory, cpf_angles
 
-_MPS_COLUMNS = (
-    "tracking_timestamp_us",
-    "tx_world_device",
-    "ty_world_device",
-    "tz_world_device",
-    "qx_world_device",
-    "qy_world_device",
-    "qz_world_device",
-    "qw_world_device",
-)
 
-
-def read_mps_trajectory(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Times (N,) s from the first pose, CPF positions (N,3) m and R_W_CPF (N,3,3)."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: file not found")
-    with p.open(newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        if header is None or any(c not in header for c in _MPS_COLUMNS):
-            raise InputError(f"{p}: not an MPS trajectory CSV (needs columns {', '.join(_MPS_COLUMNS)})")
-        idx = [header.index(c) for c in _MPS_COLUMNS]
-        try:
-            rows = np.array([[float(r[i]) for i in idx] for r in reader if r], dtype=np.float64)
-        except (ValueError, IndexError) as exc:
-            raise InputError(f"{p}: malformed row ({exc})") from exc
-    if len(rows) < 10:
-        raise InputError(f"{p}: only {len(rows)} poses")
-    t = (rows[:, 0] - rows[0, 0]) * 1e-6
-    R_W_D = Rotation.from_quat(rows[:, 4:8]).as_matrix()
-    T_D_C = T_DEVICE_CPF
-    pos = rows[:, 1:4] + R_W_D @ T_D_C[:3, 3]
-    return t, pos, R_W_D @ T_D_C[:3, :3]
+def mps_cpf_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times (N,) s from the first pose, CPF positions (N,3) m and R_W_CPF (N,3,3) of an MPS trajectory
+    CSV, read and levelled by :mod:`mario_fg.data.mps` (Z-up world)."""
+    traj = read_mps_trajectory(path)
+    gt, _ = ground_truth_from_mps(traj, T_DEVICE_CPF, int(traj.t_ns[0]))
+    return gt.t, gt.p, rotation_from_wxyz(gt.q).as_matrix()
 
 
 def trajectory_from_poses(
@@ -92,5 +62,5 @@ def virtual_recording(traj: DeviceTrajectory, cfg: SimConfig | None = None, sour
 
 def virtual_recording_from_mps(path: str | os.PathLike, cfg: SimConfig | None = None) -> Recording:
     """Virtual sensors along an MPS ``closed_loop_trajectory.csv``."""
-    t, p, R = read_mps_trajectory(path)
+    t, p, R = mps_cpf_poses(path)
     return virtual_recording(trajectory_from_poses(t, p, R), cfg, source=str(path))

@@ -8,12 +8,15 @@ import sys
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation, Slerp
 
 from mario_fg.cli import main
-from mario_fg.data.aria import INSTALL_HINT, load_vrs, open_vrs
+from mario_fg.data.aria import INSTALL_HINT, imu_valid_times, load_vrs, open_vrs
 from mario_fg.data.load import load_any
+from mario_fg.data.resample import interp_columns
 from mario_fg.errors import InputError
 from mario_fg.geometry import rotation_from_wxyz
+from mario_fg.preprocess.mag import dip_angle
 
 NOMINAL_HZ = {
     "Gen1": {"imu": 1000.0, "imu2": 800.0, "mag": 10.0, "baro": 50.0},
@@ -68,8 +71,8 @@ def test_extrinsics_equal_factory_cpf_transforms(vrs, projectaria):
         np.testing.assert_allclose(s.T_B_S, calib.get_transform_cpf_sensor(s.name).to_matrix(), atol=1e-12)
     T_cpf_device = np.linalg.inv(calib.get_transform_device_cpf().to_matrix())
     np.testing.assert_allclose(rec.baro.T_B_S, T_cpf_device, atol=1e-12)
-    mag_frame = rec.imu2.T_B_S if rec.metadata["device_version"] == "Gen1" else T_cpf_device
-    np.testing.assert_array_equal(rec.mag.T_B_S, mag_frame)
+    mag_frame = T_cpf_device @ np.diag([-1.0, 1.0, -1.0, 1.0]) if rec.metadata["device_version"] == "Gen1" else T_cpf_device
+    np.testing.assert_allclose(rec.mag.T_B_S, mag_frame, atol=1e-12)
 
 
 def test_rectification_matches_projectaria(vrs, projectaria):
@@ -79,11 +82,16 @@ def test_rectification_matches_projectaria(vrs, projectaria):
     for s in (rec.imu, rec.imu2):
         sid = provider.get_stream_id_from_label(s.name)
         ic = calib.get_imu_calib(s.name)
-        for i in (0, 7, len(s.t) - 1):
-            d = provider.get_imu_data_by_index(sid, i)
-            np.testing.assert_allclose(s.accel[i], ic.raw_to_rectified_accel(np.array(d.accel_msec2)), atol=1e-9)
-            np.testing.assert_allclose(s.gyro[i], ic.raw_to_rectified_gyro(np.array(d.gyro_radsec)), atol=1e-12)
-            assert rec.start_ns + round(s.t[i] * 1e9) == d.capture_timestamp_ns
+        shift_ns = round(rec.metadata["time_shifts_s"][s.name] * 1e9)
+        accel_lag_ns = (ic.get_time_offset_sec_device_accel() - ic.get_time_offset_sec_device_gyro()) * 1e9
+        for i in (2, 7, len(s.t) - 3):
+            d = [provider.get_imu_data_by_index(sid, k) for k in range(i - 2, i + 3)]
+            np.testing.assert_allclose(s.gyro[i], ic.raw_to_rectified_gyro(np.array(d[2].gyro_radsec)), atol=1e-12)
+            stamps = np.array([x.capture_timestamp_ns for x in d], dtype=np.float64)
+            accel = np.array([ic.raw_to_rectified_accel(np.array(x.accel_msec2)) for x in d])
+            at_gyro_instant = [np.interp(stamps[2], stamps - accel_lag_ns, accel[:, k]) for k in range(3)]
+            np.testing.assert_allclose(s.accel[i], at_gyro_instant, atol=1e-9)
+            assert rec.start_ns + round(s.t[i] * 1e9) == d[2].capture_timestamp_ns + shift_ns
     sid = provider.get_stream_id_from_label("mag0")
     d = provider.get_magnetometer_data_by_index(sid, 1)
     ref = calib.get_magnetometer_calib("mag0").raw_to_rectified(np.array(d.mag_tesla)) * 1e6
@@ -91,6 +99,55 @@ def test_rectification_matches_projectaria(vrs, projectaria):
     sid = provider.get_stream_id_from_label("baro0")
     d = provider.get_barometer_data_by_index(sid, 2)
     assert rec.baro.pressure[2] == pytest.approx(calib.get_barometer_calib("baro0").raw_to_rectified(d.pressure), abs=1e-6)
+
+
+def test_factory_time_offsets_align_the_two_gen1_imus(gen1_vrs):
+    """The documented relation t = stamp - dt_gyro - 0.5 period (imu-right 4.6 ms, imu-left 2.5 ms)
+    makes the two gyros agree best at zero lag; on the raw stamps the best lag is about 2.2 ms."""
+    rec = _load(str(gen1_vrs))
+    shifts = rec.metadata["time_shifts_s"]
+    assert shifts["imu-right"] == pytest.approx(-0.00462, abs=2e-5) and shifts["imu-left"] == pytest.approx(-0.00245, abs=2e-5)
+    assert shifts["mag0"] == -0.005
+    t = rec.imu2.t[(rec.imu2.t > rec.imu.t[0] + 0.02) & (rec.imu2.t < rec.imu.t[-1] - 0.02)]
+    w2 = interp_columns(t, rec.imu2.t, rec.imu2.gyro @ rec.imu2.T_B_S[:3, :3].T)
+    w1 = rec.imu.gyro @ rec.imu.T_B_S[:3, :3].T
+    lags_ms = np.arange(-4.0, 4.01, 0.25)
+    rms = [np.sqrt(np.mean(np.sum((interp_columns(t + lag * 1e-3, rec.imu.t, w1) - w2) ** 2, axis=1))) for lag in lags_ms]
+    assert abs(lags_ms[int(np.argmin(rms))]) <= 0.25
+    raw_lag = shifts["imu-left"] - shifts["imu-right"]
+    rms_raw = np.sqrt(np.mean(np.sum((interp_columns(t - raw_lag, rec.imu.t, w1) - w2) ** 2, axis=1)))
+    assert min(rms) < 0.7 * rms_raw
+
+
+def test_imu_valid_times_moves_stamps_and_resamples_accel():
+    """Stamps s -> s - dt_gyro - period/2; the accelerometer (valid at s - dt_accel - period/2) is
+    interpolated onto those instants: a ramp a(s) = s reads s - (dt_gyro - dt_accel) there."""
+    stamps = np.arange(0, 20_000_000, 1_000_000, dtype=np.int64)
+    ramp = np.column_stack([stamps * 1e-9] * 3)
+    t, accel = imu_valid_times(stamps, ramp, dt_accel=0.003, dt_gyro=0.004, period_s=0.001)
+    np.testing.assert_array_equal(t, stamps - 4_500_000)
+    np.testing.assert_allclose(accel[1:, 0], stamps[1:] * 1e-9 - 0.001, atol=1e-12)
+    t0, a0 = imu_valid_times(stamps[:0], ramp[:0], 0.003, 0.004, 0.001)
+    assert len(t0) == 0 and a0.shape == (0, 3)
+
+
+def test_gen1_magnetic_dip_is_northern_and_field_world_fixed(gen1_vrs):
+    """Gen1 mag0 in the device frame turned 180° about y: dip +50..+70° (the former imu-left frame gave
+    about -12°), and the field carried back to the first attitude by the gyro stays within 2 µT RMS."""
+    rec = _load(str(gen1_vrs))
+    field_B = rec.mag.field @ rec.mag.T_B_S[:3, :3].T
+    f_B = rec.imu2.accel @ rec.imu2.T_B_S[:3, :3].T
+    up = np.array([f_B[np.abs(rec.imu2.t - t) <= 0.05].mean(axis=0) for t in rec.mag.t])
+    dip = np.degrees(dip_angle(field_B, up))
+    assert 50.0 < np.mean(dip) < 70.0 and np.all(dip > 40.0)
+    w = rec.imu2.gyro @ rec.imu2.T_B_S[:3, :3].T
+    steps = Rotation.from_rotvec(0.5 * (w[1:] + w[:-1]) * np.diff(rec.imu2.t)[:, None])
+    chain = [Rotation.identity()]
+    for r in steps:
+        chain.append(chain[-1] * r)
+    ok = (rec.mag.t >= rec.imu2.t[0]) & (rec.mag.t <= rec.imu2.t[-1])
+    m = Slerp(rec.imu2.t, Rotation.concatenate(chain))(rec.mag.t[ok]).apply(field_B[ok])
+    assert np.sqrt(np.mean(np.sum((m - m.mean(axis=0)) ** 2, axis=1))) < 2.0
 
 
 def test_gen2_imu_temperatures_gen1_baro_temperature(gen1_vrs, gen2_vrs):

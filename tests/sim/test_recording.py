@@ -162,14 +162,14 @@ def test_tlio_export_round_trip(tmp_path):
 
 def test_virtual_sensors_on_real_mps_trajectory(shared_data):
     from mario_fg.sim.device import T_DEVICE_CPF
-    from mario_fg.sim.virtual import read_mps_trajectory, virtual_recording_from_mps
+    from mario_fg.sim.virtual import mps_cpf_poses, virtual_recording_from_mps
 
     csv = shared_data / "aria" / "gen1_mps_sample" / "closed_loop_trajectory.csv"
     if not csv.is_file():
         pytest.skip(f"{csv} not found")
     rec = virtual_recording_from_mps(csv, SimConfig(noise_free=True))
     rec.validate("virtual")
-    t, p, R = read_mps_trajectory(csv)
+    t, p, R = mps_cpf_poses(csv)
     assert rec.duration == pytest.approx(t[-1], abs=0.02)
     gt = rec.ground_truth
     k = np.searchsorted(t, gt.t[::100])
