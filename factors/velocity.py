@@ -146,9 +146,12 @@ def heading_velocity_factor(
     return _pose_velocity_factor(heading_velocity_residual, pose_key, vel_key, v_hat_H, cov, robust, robust_k)
 
 
-def zero_velocity_factor(vel_key: int, sigma: float | np.ndarray) -> gtsam.NonlinearFactor:
-    """Built-in ``PriorFactorVector`` with zero mean on V: r = v (m/s); ``sigma`` m/s, scalar or 3."""
-    return gtsam.PriorFactorVector(vel_key, np.zeros(3), sigmas_noise(sigma, 3))
+def zero_velocity_factor(
+    vel_key: int, sigma: float | np.ndarray, robust: RobustKernel = None, robust_k: float | None = None
+) -> gtsam.NonlinearFactor:
+    """Built-in ``PriorFactorVector`` with zero mean on V: r = v (m/s); ``sigma`` m/s, scalar or 3;
+    ``robust``: optional kernel (e.g. for detected stillness that may be wrong)."""
+    return gtsam.PriorFactorVector(vel_key, np.zeros(3), robustify(sigmas_noise(sigma, 3), robust, robust_k))
 
 
 def speed_factor(

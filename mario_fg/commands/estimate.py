@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
+from dataclasses import replace
 
 import numpy as np
 
@@ -34,6 +36,26 @@ def decimate(traj: Trajectory, rate_hz: float) -> Trajectory:
     return Trajectory(t=traj.t[idx], p=traj.p[idx], q=traj.q[idx], v=None if traj.v is None else traj.v[idx])
 
 
+def _check_network_input(rec: Recording, method: str, sensors: str, backbone: str) -> None:
+    """InputError if ``rec`` is not longer than one window of ``backbone``; warn about streams the network lacks."""
+    from mario_fg.nets.config import SENSOR_SETS as NETWORK_SENSOR_SETS
+    from mario_fg.nets.inference import WINDOW
+    from mario_fg.train.features import RATE_HZ
+
+    window_s = WINDOW.get(backbone, WINDOW["tlio"]) / RATE_HZ
+    if rec.duration <= window_s:
+        raise InputError(f"recording lasts {rec.duration:.3f} s, too short for {method}: {backbone} needs more than {window_s:g} s (one window)")
+    if method != "network" and not GRAPH_VARIANTS[method][0]:
+        return
+    missing = [s for s in NETWORK_SENSOR_SETS.get(sensors, ()) if s in ("imu2", "baro", "mag") and getattr(rec, s) is None]
+    if missing:
+        warnings.warn(
+            f"recording has no {', '.join(missing)} stream: the {backbone}-{sensors} network gets placeholders for it "
+            "(imu2: the primary IMU; baro, mag: zeros)",
+            stacklevel=3,
+        )
+
+
 def estimate(
     rec: Recording,
     method: str,
@@ -44,19 +66,24 @@ def estimate(
     lag_s: float = 5.0,
     backbone: str = "tlio",
     imu_rate: bool = False,
+    graph_config: GraphConfig | None = None,
 ) -> Trajectory:
     """Run one estimator on ``rec``: ``strapdown`` (200 Hz output), ``classical`` (keyframes) or
     ``network`` (the paper's way: the shipped ``{backbone}-{sensors}`` model's outputs
     integrated, attitude from the orientation smoother, or the gyro without a magnetometer),
-    or a learned graph (``GRAPH_VARIANTS``): ``network-fused`` (the fused network's
-    displacements + IMU preintegration), ``graph-fused`` (the IMU-only network + the analytic
-    factors of ``sensors``; PoseNet gait cues are not in the graph yet) or ``hybrid`` (both).
+    or a learned graph (``GRAPH_VARIANTS``, any ``backbone``: displacement factors for TLIO /
+    EqNIO, velocity factors for RoNIN / AirIO; docs/learned_factors.md): ``network-fused``
+    (the ``{backbone}-{sensors}`` network's factors + IMU preintegration), ``graph-fused`` (the
+    ``{backbone}-base`` network + the analytic factors of ``sensors`` + PoseNet gait cues with
+    ``pose`` / ``all``) or ``hybrid`` (the fused network + analytic factors + gait cues).
 
     ``smoother`` (classical): ``batch``, ``isam2`` or ``fixed-lag`` (window ``lag_s`` seconds).
     ``imu_rate`` (batch graphs): poses at every primary-IMU sample instead of at keyframes.
+    ``graph_config`` (graph methods): base settings, e.g. fault protections; ``keyframe_hz`` and ``sensors`` override it.
 
     :class:`InputError` when the recording is too short for the method: strapdown needs two
-    IMU samples, the graph at least one keyframe interval (two keyframes).
+    IMU samples, the graph at least one keyframe interval (two keyframes), the network
+    methods more than one window of the backbone (1 s for TLIO).
     """
     if len(rec.imu.t) < 2:
         raise InputError(f"recording has {len(rec.imu.t)} primary IMU sample(s); {method} needs at least 2")
@@ -67,24 +94,22 @@ def estimate(
         )
     if method == "strapdown":
         return decimate(strapdown(rec), STRAPDOWN_OUTPUT_HZ)
+    if method in GRAPH_VARIANTS or method == "network":
+        _check_network_input(rec, method, sensors, backbone)
     if imu_rate and (method not in GRAPH_VARIANTS and method != "classical" or smoother != "batch"):
         raise InputError("IMU-rate output is for the batch graph methods (classical, network-fused, graph-fused, hybrid)")
     if method in GRAPH_VARIANTS:
-        solution = _learned_graph(rec, method, sensors, keyframe_hz, backbone, progress)
+        solution = _learned_graph(rec, method, sensors, keyframe_hz, backbone, progress, graph_config)
         return imu_rate_trajectory(rec, solution) if imu_rate else solution.trajectory
     if method == "network":
         from mario_fg.nets.inference import network_trajectory
-        from mario_fg.nets.registry import list_models
 
-        name = f"{backbone}-{sensors}"
-        if name not in list_models():
-            shipped = ", ".join(m for m in list_models() if m.startswith(backbone))
-            raise InputError(f"no shipped model '{name}' (shipped for {backbone}: {shipped})")
+        name = _shipped_model(backbone, sensors, "")
         return network_trajectory(rec, name, "orient" if rec.mag is not None else "gyro")
     if method == "classical":
         if sensors not in SENSOR_SETS:
             raise InputError(f"sensor set '{sensors}' has no analytic factors: the pose prior needs --method network")
-        config = GraphConfig(keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[sensors])
+        config = replace(graph_config or GraphConfig(), keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[sensors])
         if smoother == "batch":
             solution = solve_batch(rec, config, progress=progress)
             return imu_rate_trajectory(rec, solution) if imu_rate else solution.trajectory
@@ -92,24 +117,38 @@ def estimate(
     raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
 
 
-def _learned_graph(rec: Recording, method: str, sensors: str, keyframe_hz: float, backbone: str, progress: bool) -> GraphSolution:
-    """network-fused / graph-fused / hybrid: learned displacement factors + IMU preintegration (+ analytic factors)."""
-    from mario_fg.graph.builder import build_graph
-    from mario_fg.graph.learned import DISPLACEMENT_BACKBONES, add_displacement_factors
-    from mario_fg.graph.smoother import solve_graph
+def _shipped_model(backbone: str, sensors: str, purpose: str) -> str:
+    """The shipped model name ``{backbone}-{sensors}``; InputError naming the shipped ones if absent."""
     from mario_fg.nets.registry import list_models
 
-    if backbone not in DISPLACEMENT_BACKBONES:
-        raise InputError(f"{method} needs a displacement backbone ({', '.join(DISPLACEMENT_BACKBONES)}); velocity factors for {backbone} are not wired yet")
+    name = f"{backbone}-{sensors}"
+    if name not in list_models():
+        shipped = ", ".join(m for m in list_models() if m.startswith(backbone))
+        raise InputError(f"no shipped model '{name}'{purpose} (shipped for {backbone}: {shipped})")
+    return name
+
+
+def _learned_graph(
+    rec: Recording, method: str, sensors: str, keyframe_hz: float, backbone: str, progress: bool, graph_config: GraphConfig | None = None
+) -> GraphSolution:
+    """network-fused / graph-fused / hybrid: the backbone's learned factors + IMU preintegration
+    (+ the analytic factors of ``sensors``; + PoseNet gait cues for graph-fused / hybrid with
+    ``pose`` or ``all``: ``GAIT_SENSOR_SETS``)."""
+    from mario_fg.graph.builder import build_graph
+    from mario_fg.graph.gait import GAIT_SENSOR_SETS, add_gait_factors
+    from mario_fg.graph.learned import add_learned_factors, network_streams
+    from mario_fg.graph.smoother import solve_graph
+
     network_sees, graph_gets = GRAPH_VARIANTS[method]
-    model = f"{backbone}-{sensors}" if network_sees else f"{backbone}-base"
-    if model not in list_models():
-        raise InputError(f"no shipped model '{model}' for {method}")
+    model = _shipped_model(backbone, sensors if network_sees else "base", f" for {method}")
     analytic = sensors if graph_gets and sensors in SENSOR_SETS else "base"
-    config = GraphConfig(keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[analytic])
+    config = replace(graph_config or GraphConfig(), keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[analytic])
     start = initial_state(rec)
     cg = build_graph(rec, start, config)
-    add_displacement_factors(cg, rec, start, model, keyframe_hz)
+    st = network_streams(rec, start)
+    add_learned_factors(cg, rec, start, model, keyframe_hz, st)
+    if graph_gets and sensors in GAIT_SENSOR_SETS:
+        add_gait_factors(cg, rec, st)
     return solve_graph(rec, cg, start, config, progress)
 
 
@@ -136,7 +175,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--sensors",
         choices=tuple(SENSOR_SETS) + ("pose",),
         default="all",
-        help="classical: analytic factors besides the primary IMU; network: the model's sensor set (default: all)",
+        help="classical: analytic factors besides the primary IMU; network / network-fused: the model's sensor set; "
+        "graph-fused: analytic factors (+ PoseNet gait cues for pose / all); hybrid: both (default: all)",
     )
     p.add_argument("--backbone", choices=BACKBONES, default="tlio", help="network backbone (default: tlio)")
     p.add_argument("--smoother", choices=SMOOTHERS, default="batch", help="smoother for graph methods (default: batch)")

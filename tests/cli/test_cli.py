@@ -134,8 +134,8 @@ def test_learned_graph_variants_from_the_cli(tmp_path, capsys):
         assert main(["estimate", str(rec_path), "--method", method, "--sensors", "all", "--out", str(out), "--quiet"]) == 0
         assert len([x for x in out.read_text().splitlines() if not x.startswith("#")]) > 100  # 10 Hz keyframes
     capsys.readouterr()
-    code = main(["estimate", str(rec_path), "--method", "graph-fused", "--backbone", "airio", "--out", str(tmp_path / "x.tum")])
-    assert code == 2 and "needs a displacement backbone (tlio)" in capsys.readouterr().err
+    code = main(["estimate", str(rec_path), "--method", "graph-fused", "--backbone", "airio", "--out", str(tmp_path / "x.tum"), "--quiet"])
+    assert code == 0 and len([x for x in (tmp_path / "x.tum").read_text().splitlines() if not x.startswith("#")]) > 100
 
 
 def test_imu_rate_output_from_the_cli(tmp_path, capsys):

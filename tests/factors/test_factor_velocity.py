@@ -90,6 +90,14 @@ def test_zero_velocity_factor(check_jacobians, values) -> None:
     check_jacobians(f, {V: v})
 
 
+def test_robust_zero_velocity_factor_keeps_the_residual_and_downweights_outliers(values) -> None:
+    plain, robust = zero_velocity_factor(V, 0.1), zero_velocity_factor(V, 0.1, robust="cauchy")
+    small, large = values({V: np.array([0.01, 0.0, 0.0])}), values({V: np.array([1.5, 0.0, 0.0])})
+    np.testing.assert_allclose(robust.unwhitenedError(large), [1.5, 0.0, 0.0])
+    assert robust.error(small) == pytest.approx(plain.error(small), rel=1e-3)
+    assert robust.error(large) < 0.1 * plain.error(large)
+
+
 def test_speed_factor_rejects_negative_speed() -> None:
     with pytest.raises(ValueError, match="s_hat"):
         speed_factor(V, -0.1, 0.1)

@@ -1,8 +1,13 @@
-"""Learned displacement factors from the shipped TLIO in the classical graph (graph-fused, first cut)."""
+"""Learned factors of every backbone in the graph, and the calibration math."""
 
 from __future__ import annotations
 
+import json
+from dataclasses import replace
+
+import numpy as np
 import pytest
+from synthetic import kinematic_recording
 
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.errors import InputError
@@ -10,29 +15,97 @@ from mario_fg.estimate.strapdown import initial_state, strapdown
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.graph.builder import build_graph
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
-from mario_fg.graph.learned import add_displacement_factors
+from mario_fg.graph.learned import (
+    Calibration,
+    add_learned_factors,
+    add_measurements,
+    coverage,
+    fit_calibration,
+    keyframe_samples,
+    learned_measurements,
+    load_calibration,
+    nees,
+    network_streams,
+)
 from mario_fg.graph.smoother import solve_graph
 from mario_fg.sim import default_recording
 
+CONFIG = GraphConfig(sensors=SENSOR_SETS["base"])
 
-def test_displacement_factors_bound_the_drift_of_inertial_integration():
-    rec = default_recording(duration=20.0, seed=1)
-    gt = ground_truth_trajectory(rec.ground_truth)
-    config = GraphConfig(sensors=SENSOR_SETS["base"])
+
+@pytest.fixture(scope="module")
+def short():
+    rec = default_recording(duration=7.0, seed=1)
     start = initial_state(rec)
-    cg = build_graph(rec, start, config)
-    n = add_displacement_factors(cg, rec, start, "tlio-base", config.keyframe_hz)
-    # one per keyframe after the first second, less windows that leave the common 200 Hz grid at the ends
-    assert len(cg.kf_t) - 12 <= n <= len(cg.kf_t) - 10
-    fused = evaluate_trajectories(solve_graph(rec, cg, start, config).trajectory, gt).metrics
-    inertial = evaluate_trajectories(strapdown(rec), gt).metrics
-    assert fused["ate"] < 0.1 * inertial["ate"]
-    assert fused["ate"] < 3.0
+    return rec, start, network_streams(rec, start), ground_truth_trajectory(rec.ground_truth)
 
 
-def test_only_displacement_backbones_are_accepted():
-    rec = default_recording(duration=12.0, seed=2)
+@pytest.mark.parametrize(("backbone", "kind"), [("tlio", "displacement"), ("eqnio", "displacement"), ("ronin", "heading_velocity"), ("airio", "body_velocity")])
+def test_each_backbone_adds_its_factors_and_the_graph_solves(short, backbone, kind):
+    rec, start, st, gt = short
+    cg = build_graph(rec, start, CONFIG)
+    meas = learned_measurements(st, keyframe_samples(cg.kf_t, rec), f"{backbone}-base", CONFIG.keyframe_hz)
+    assert meas.kind == kind
+    # every keyframe whose window lies on the 200 Hz grid (displacements and RoNIN start after 1 s)
+    assert len(cg.kf_t) - (12 if backbone != "airio" else 2) <= len(meas.pairs) <= len(cg.kf_t)
+    assert np.all(np.linalg.eigvalsh(meas.cov) > 0)
+    before = cg.graph.size()
+    n = add_learned_factors(cg, rec, start, f"{backbone}-base", CONFIG.keyframe_hz, st)
+    assert cg.graph.size() - before == n == len(meas.pairs)
+    fused = evaluate_trajectories(solve_graph(rec, cg, start, CONFIG).trajectory, gt).metrics
+    assert fused["ate"] < 0.3 * evaluate_trajectories(strapdown(rec), gt).metrics["ate"]
+    assert fused["ate"] < 2.0
+
+
+@pytest.fixture(scope="module")
+def exact():
+    rec = kinematic_recording(duration=6.0, seed=0, noise=False)
     start = initial_state(rec)
-    cg = build_graph(rec, start, GraphConfig(sensors=SENSOR_SETS["base"]))
-    with pytest.raises(InputError, match="displacement factors need one of tlio"):
-        add_displacement_factors(cg, rec, start, "airio-base", 10.0)
+    return rec, start, network_streams(rec, start), ground_truth_trajectory(rec.ground_truth)
+
+
+@pytest.mark.parametrize("backbone", ["tlio", "ronin", "airio"])
+def test_exact_measurements_recover_the_truth(exact, backbone):
+    """Noise-free IMU (no heading drift): exact learned measurements pin the trajectory."""
+    rec, start, st, gt = exact
+    cg = build_graph(rec, start, CONFIG)
+    meas = learned_measurements(st, keyframe_samples(cg.kf_t, rec), f"{backbone}-base", CONFIG.keyframe_hz)
+    exact = replace(meas, mean=meas.truth, cov=np.tile(1e-4 * np.eye(3), (len(meas.pairs), 1, 1)))
+    add_measurements(cg, exact)
+    fused = evaluate_trajectories(solve_graph(rec, cg, start, CONFIG).trajectory, gt).metrics
+    assert fused["ate"] < 0.02
+
+
+def test_calibration_recovers_a_known_scale_and_correlation_time():
+    rng = np.random.default_rng(0)
+    scale, rho, T = 4.0, 0.8, 4000
+    errors, covs = [], []
+    for _ in range(3):
+        sig = rng.uniform(0.05, 0.3, (T, 3))
+        white = np.zeros((T, 3))
+        white[0] = rng.standard_normal(3)
+        for t in range(1, T):
+            white[t] = rho * white[t - 1] + np.sqrt(1 - rho**2) * rng.standard_normal(3)
+        errors.append(white * sig * np.sqrt(scale))
+        covs.append(sig[:, :, None] ** 2 * np.eye(3))
+    cal = fit_calibration(errors, covs, keyframe_hz=10.0, max_lag=50)
+    assert cal.nees_scale == pytest.approx(scale, rel=0.1)
+    assert cal.correlation_s * 10.0 == pytest.approx((1 + rho) / (1 - rho), rel=0.2)
+    n = np.concatenate([nees(e, c * cal.nees_scale) for e, c in zip(errors, covs)])
+    cov = coverage(n, 3)
+    assert cov["1sigma"] == pytest.approx(0.683, abs=0.03) and cov["3sigma"] == pytest.approx(0.997, abs=0.01)
+    assert cal.variance_scale(10.0) == pytest.approx(cal.nees_scale * cal.correlation_s * 10.0)
+
+
+def test_calibration_file_is_read_and_missing_entries_fall_back_with_a_warning(tmp_path):
+    f = tmp_path / "calibration.json"
+    f.write_text(json.dumps({"models": {"tlio-base": {"nees_scale": 2.0, "correlation_s": 0.5}}}))
+    assert load_calibration("tlio-base", f).variance_scale(10.0) == pytest.approx(10.0)
+    with pytest.warns(UserWarning, match="no entry for 'ronin-base'"):
+        assert load_calibration("ronin-base", f) == Calibration()
+
+
+def test_posenet_is_not_a_backbone(short):
+    rec, start, st, _ = short
+    with pytest.raises(InputError, match="learned factors need one of tlio"):
+        learned_measurements(st, np.array([400]), "posenet", 10.0)

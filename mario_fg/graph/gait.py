@@ -1,0 +1,166 @@
+"""PoseNet gait cues as graph factors: zero velocity when the legs are still, and head velocity
+from stance-leg kinematics.
+
+The frozen ``posenet`` runs on the head IMU with the estimated attitude (its up vector; never
+ground truth) and predicts, per 200 Hz sample t, the foot (SMPL ``foot`` joint, the ball of
+the foot) positions P_f(t) relative to the device in the device's heading frame H(t) (m).
+Their velocity relative to the device, in H(t), is u_f = dP_f/dt + theta' e_z x P_f (m/s;
+theta' the heading rate of the estimated attitude). A planted foot is fixed in W, so the
+device velocity is v_H = -u_stance: the head velocity follows from the predicted leg without
+a head-pelvis model, because the positions are device-relative.
+
+* stance foot: the foot moving backward fastest relative to the head (min forward u_f,x);
+* still: both feet slower than ``still_speed_max`` relative to the head over ``still_window_s``
+  -> ``factors.zero_velocity_factor(V_k, zero_sigma)`` with a Cauchy kernel (a false detection
+  while walking must not drag the estimate);
+* otherwise: ``factors.heading_velocity_factor(X_k, V_k, gain * (-u_stance), diag(sigma^2))``,
+  Huber kernel, the variance inflated by the overlap factor max(1, tau x keyframe_hz).
+
+Thresholds, gain, sigmas and tau come from ``weights/calibration.json`` (entry ``posenet-gait``,
+fitted on the validation split by ``scripts/calibrate_learned.py``); ``GaitConfig`` holds the
+uncalibrated fallbacks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import torch
+from gtsam.symbol_shorthand import V, X
+
+import factors
+from mario_fg.data.recording import LOWER_BODY_JOINTS, Recording
+from mario_fg.errors import InputError
+from mario_fg.geometry import heading
+from mario_fg.graph.builder import ClassicalGraph
+from mario_fg.graph.learned import calibration_entry, keyframe_samples
+from mario_fg.nets.registry import list_models, load_model
+from mario_fg.train.features import RATE_HZ, Streams, pose_targets, window
+
+GAIT_SENSOR_SETS = ("pose", "all")
+"""Sensor sets whose graph-fused / hybrid graphs get the gait cues."""
+CALIBRATION_NAME = "posenet-gait"
+FEET = (LOWER_BODY_JOINTS.index("left_foot"), LOWER_BODY_JOINTS.index("right_foot"))
+POSENET_WINDOW, POSENET_STRIDE = 200, 50
+"""PoseNet's training window and stride (samples); every window but the first keeps its last stride."""
+BATCH = 64
+
+
+@dataclass
+class GaitConfig:
+    """Gait-cue parameters (m/s, s); defaults are the uncalibrated fallbacks. ``velocity_cue``
+    False (the calibration found no skill) leaves the kinematic velocity factors out."""
+
+    posenet: str = "posenet"
+    diff_s: float = 0.05
+    still_window_s: float = 0.5
+    still_speed_max: float = 0.1
+    zero_sigma: float = 0.1
+    gain: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
+    sigma: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.3])
+    correlation_s: float = 0.5
+    velocity_cue: bool = True
+
+    @classmethod
+    def calibrated(cls) -> GaitConfig:
+        """The ``posenet-gait`` entry of ``calibration.json`` (fallback defaults with a warning)."""
+        entry = calibration_entry(CALIBRATION_NAME) or {}
+        return cls(**{f.name: entry[f.name] for f in fields(cls) if f.name in entry})
+
+
+@torch.no_grad()
+def predict_joint_positions(st: Streams, model_name: str = "posenet") -> np.ndarray:
+    """PoseNet joint positions (N,9,3) relative to the device in H(t), m, over the whole recording."""
+    if model_name not in list_models():
+        raise InputError(f"gait cues need the shipped model '{model_name}' (shipped: {', '.join(list_models())})")
+    n = len(st)
+    if n < POSENET_WINDOW:
+        raise InputError(f"recording has {n / RATE_HZ:.2f} s on the 200 Hz grid; gait cues need {POSENET_WINDOW / RATE_HZ:.0f} s")
+    model = load_model(model_name)
+    starts = list(range(0, n - POSENET_WINDOW + 1, POSENET_STRIDE))
+    if starts[-1] != n - POSENET_WINDOW:
+        starts.append(n - POSENET_WINDOW)
+    out = np.zeros((n, 9, 3))
+    for b in range(0, len(starts), BATCH):
+        chunk = starts[b : b + BATCH]
+        x = torch.from_numpy(np.stack([window(st, "posenet", s, POSENET_WINDOW)[0]["pose"] for s in chunk]))
+        pos = model({"pose": x})["pos"].numpy()
+        for s, p in zip(chunk, pos):
+            keep = 0 if s == 0 else POSENET_WINDOW - POSENET_STRIDE
+            out[s + keep : s + POSENET_WINDOW] = p[keep:]
+    return out
+
+
+def true_joint_positions(st: Streams) -> np.ndarray:
+    """Ground-truth joint positions (N,9,3) in PoseNet's target frame (tests, calibration)."""
+    return pose_targets(st, np.arange(len(st)))[0]
+
+
+def foot_velocities(joint_pos_H: np.ndarray, R: np.ndarray, diff_s: float = GaitConfig.diff_s) -> np.ndarray:
+    """u_f (N,2,3): each foot's velocity relative to the device, in H(t), m/s (see module docstring).
+
+    ``joint_pos_H`` (N,9,3) device-relative in H(t); ``R`` (N,3,3) the attitude giving theta(t).
+    Derivatives are central differences over ``diff_s``.
+    """
+    P = joint_pos_H[:, FEET, :]
+    theta = np.unwrap(heading(R))
+    h = max(int(round(0.5 * diff_s * RATE_HZ)), 1)
+    dP, dtheta = _central(P, h), _central(theta, h)
+    rot = np.stack([-P[..., 1], P[..., 0], np.zeros_like(P[..., 0])], axis=-1)
+    return dP + dtheta[:, None, None] * rot
+
+
+def _central(x: np.ndarray, h: int) -> np.ndarray:
+    """(x[t+h] - x[t-h]) / (2h dt) per sample, shortened at the ends (at least 2 samples)."""
+    idx = np.arange(len(x))
+    hi, lo = np.minimum(idx + h, len(x) - 1), np.maximum(idx - h, 0)
+    return (x[hi] - x[lo]) / ((hi - lo) / RATE_HZ).reshape((-1,) + (1,) * (x.ndim - 1))
+
+
+@dataclass
+class GaitCues:
+    """Per 200 Hz sample: stance foot (0 left, 1 right), fastest foot speed relative to the head
+    over the still window (m/s), still flag, kinematic velocity in H (m/s)."""
+
+    stance: np.ndarray
+    fastest: np.ndarray
+    still: np.ndarray
+    velocity_H: np.ndarray
+
+
+def gait_cues(joint_pos_H: np.ndarray, R: np.ndarray, config: GaitConfig) -> GaitCues:
+    """Stance foot, stillness and v_H = -u_stance from device-relative foot positions (module docstring)."""
+    u = foot_velocities(joint_pos_H, R, config.diff_s)
+    stance = np.argmin(u[:, :, 0], axis=1)
+    fastest = window_max(np.linalg.norm(u, axis=2).max(axis=1), config.still_window_s)
+    return GaitCues(stance=stance, fastest=fastest, still=fastest < config.still_speed_max, velocity_H=-u[np.arange(len(u)), stance])
+
+
+def window_max(x: np.ndarray, window_s: float) -> np.ndarray:
+    """Maximum of ``x`` (200 Hz samples) over the centred window of ``window_s`` seconds."""
+    half = max(int(round(0.5 * window_s * RATE_HZ)), 1)
+    return np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1).max(axis=1)
+
+
+def add_gait_factors(cg: ClassicalGraph, rec: Recording, st: Streams, config: GaitConfig | None = None) -> tuple[int, int]:
+    """Add a zero-velocity or stance-kinematics velocity factor at every keyframe on the grid;
+    returns (zero-velocity, velocity) factor counts."""
+    config = GaitConfig.calibrated() if config is None else config
+    cues = gait_cues(predict_joint_positions(st, config.posenet), st.R, config)
+    ends = keyframe_samples(cg.kf_t, rec)
+    cov = np.square(config.sigma) * max(1.0, config.correlation_s * float(1.0 / np.median(np.diff(cg.kf_t))))
+    counts = [0, 0]
+    for k, e in enumerate(ends):
+        if not 0 <= e < len(st):
+            continue
+        if cues.still[e]:
+            cg.keyframe_factors[k].append(cg.graph.size())
+            cg.graph.add(factors.zero_velocity_factor(V(k), config.zero_sigma, robust="cauchy"))
+            counts[0] += 1
+        elif config.velocity_cue:
+            v_hat = np.asarray(config.gain) * cues.velocity_H[e]
+            cg.keyframe_factors[k].append(cg.graph.size())
+            cg.graph.add(factors.heading_velocity_factor(X(k), V(k), v_hat, cov, robust="huber"))
+            counts[1] += 1
+    return counts[0], counts[1]
