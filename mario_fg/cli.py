@@ -23,6 +23,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "mario_fg.commands.orient",
     "mario_fg.commands.train",
     "mario_fg.commands.models",
+    "mario_fg.commands.ablate",
 )
 
 

@@ -36,6 +36,7 @@ from gtsam.symbol_shorthand import X
 from scipy.spatial.transform import Rotation
 
 import factors
+from mario_fg.atomic import write_text_atomic
 from mario_fg.commands.estimate import estimate
 from mario_fg.data.blackbird import load_blackbird
 from mario_fg.data.recording import Recording
@@ -51,7 +52,6 @@ from mario_fg.graph.smoother import solve_graph
 from mario_fg.nets.inference import integrate, network_trajectory
 from mario_fg.nets.models import ModelConfig
 from mario_fg.nets.registry import load_checkpoint, load_model
-from mario_fg.atomic import write_text_atomic
 from mario_fg.paths import data_root
 from mario_fg.train.config import DataConfig, TrainConfig, default_cache_dir
 from mario_fg.train.features import RATE_HZ, Augment, Streams, recording_streams

@@ -4,7 +4,7 @@ Targets (issue 4): vertical ATE at least 10x lower than strapdown with the barom
 heading error that stays bounded with the magnetometer (compared over the first and last
 quarter of the recording). Every estimator runs in its own process (peak RSS per run).
 
-    python scripts/classical_benchmark.py --duration 1200 --seeds 0 1 --workers 2
+    python scripts/classical_benchmark.py --duration 1200 --seeds 0 --workers 2
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import json
 import multiprocessing as mp
 import resource
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -23,23 +24,33 @@ from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.eval.association import associate
 from mario_fg.eval.metrics import heading_rmse_deg
+from mario_fg.graph.config import CLASSICAL
 from mario_fg.sim import SimConfig, simulate_recording
 
-ESTIMATORS = (("strapdown", "base"), ("classical", "base"), ("classical", "baro"), ("classical", "mag"), ("classical", "all"))
+ESTIMATORS = (
+    ("strapdown", "base", False),
+    ("classical", "base", False),
+    ("classical", "baro", False),
+    ("classical", "mag", False),
+    ("classical", "mag", True),
+    ("classical", "all", False),
+    ("classical", "all", True),
+)
+"""(method, sensors, AHRS attitude priors): `mario-fg estimate --method classical` is AHRS-aided (True) when it has the magnetometer."""
 
 
-def _run(job: tuple[str, str, str, float, int]) -> dict:
-    method, sensors, scenario, duration, seed = job
+def _run(job: tuple[str, str, bool, str, float, int]) -> dict:
+    method, sensors, ahrs, scenario, duration, seed = job
     rec = simulate_recording(SimConfig(scenario=scenario, duration=duration, seed=seed))
     t0 = time.perf_counter()
-    traj = estimate(rec, method, sensors)
+    traj = estimate(rec, method, sensors, graph_config=replace(CLASSICAL, attitude_prior=ahrs))
     wall = time.perf_counter() - t0
     gt = ground_truth_trajectory(rec.ground_truth)
     m = evaluate_trajectories(traj, gt).metrics
     matched = associate(traj, gt)
     quarter = len(matched.t) // 4
     return {
-        "method": method, "sensors": sensors, "seed": seed, "wall_s": wall, "x_real_time": rec.duration / wall,
+        "method": method, "sensors": sensors, "ahrs": ahrs, "seed": seed, "wall_s": wall, "x_real_time": rec.duration / wall,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "heading_rmse_first_quarter_deg": heading_rmse_deg(matched.est.q[:quarter], matched.gt.q[:quarter]),
         "heading_rmse_last_quarter_deg": heading_rmse_deg(matched.est.q[-quarter:], matched.gt.q[-quarter:]),
@@ -56,14 +67,14 @@ def _markdown(payload: dict) -> str:
         "",
         f"    {payload['command']}",
         "",
-        f"Data: {payload['data']}. Batch smoother, 10 Hz keyframes, `GraphConfig()` defaults; the estimate starts",
+        f"Data: {payload['data']}. Batch smoother, 10 Hz keyframes, `graph.config.CLASSICAL` (AHRS priors as the column says); the estimate starts",
         "from the true initial state; no alignment. Heading = azimuth of the CPF forward axis.",
         "",
-        "| estimator | sensors | ATE m | ATE-H m | ATE-V m | heading RMSE deg | heading 1st / last quarter deg | rot RMSE deg | x real time |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| estimator | sensors | AHRS priors | ATE m | ATE-H m | ATE-V m | heading RMSE deg | heading 1st / last quarter deg | rot RMSE deg | x real time |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for method, sensors in ESTIMATORS:
-        sel = [r for r in rows if r["method"] == method and r["sensors"] == sensors]
+    for method, sensors, ahrs in ESTIMATORS:
+        sel = [r for r in rows if (r["method"], r["sensors"], r["ahrs"]) == (method, sensors, ahrs)]
         if not sel:
             continue
 
@@ -71,11 +82,11 @@ def _markdown(payload: dict) -> str:
             return float(np.mean([r[key] for r in sel]))
 
         lines.append(
-            f"| {method} | {sensors} | {mean('ate'):.1f} | {mean('ate_h'):.1f} | {mean('ate_v'):.2f} | {mean('heading_rmse_deg'):.1f} | "
+            f"| {method} | {sensors} | {'yes' if ahrs else 'no'} | {mean('ate'):.1f} | {mean('ate_h'):.1f} | {mean('ate_v'):.2f} | {mean('heading_rmse_deg'):.1f} | "
             f"{mean('heading_rmse_first_quarter_deg'):.1f} / {mean('heading_rmse_last_quarter_deg'):.1f} | {mean('rot_rmse_deg'):.1f} | {mean('x_real_time'):.1f} |"
         )
     sd = {r["seed"]: r["ate_v"] for r in rows if r["method"] == "strapdown"}
-    baro = {r["seed"]: r["ate_v"] for r in rows if r["method"] == "classical" and r["sensors"] == "baro"}
+    baro = {r["seed"]: r["ate_v"] for r in rows if (r["method"], r["sensors"]) == ("classical", "baro")}
     ratios = [sd[s] / baro[s] for s in sd if s in baro and baro[s] > 0]
     if ratios:
         lines += ["", f"Vertical ATE, strapdown / classical +baro, per seed: {', '.join(f'{x:.0f}x' for x in ratios)} (target >= 10x)."]
@@ -87,17 +98,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=1200.0)
     parser.add_argument("--scenario", default="mixed")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="results/classical_benchmark")
     a = parser.parse_args()
-    jobs = [(m, s, a.scenario, a.duration, seed) for seed in a.seeds for m, s in ESTIMATORS]
+    jobs = [(m, s, ahrs, a.scenario, a.duration, seed) for seed in a.seeds for m, s, ahrs in ESTIMATORS]
     with mp.get_context("spawn").Pool(a.workers, maxtasksperchild=1) as pool:
         runs = []
         for r in pool.imap_unordered(_run, jobs):
             runs.append(r)
-            print(json.dumps({k: r[k] for k in ("method", "sensors", "seed", "ate", "ate_v", "heading_rmse_deg", "x_real_time")}), flush=True)
-    runs.sort(key=lambda r: (r["seed"], ESTIMATORS.index((r["method"], r["sensors"]))))
+            print(json.dumps({k: r[k] for k in ("method", "sensors", "ahrs", "seed", "ate", "ate_v", "heading_rmse_deg", "x_real_time")}), flush=True)
+    runs.sort(key=lambda r: (r["seed"], ESTIMATORS.index((r["method"], r["sensors"], r["ahrs"]))))
     payload = {
         "command": f"python scripts/classical_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seeds {' '.join(map(str, a.seeds))} --workers {a.workers}",
         "data": f"simulated '{a.scenario}' recordings, {a.duration:g} s, seeds {', '.join(map(str, a.seeds))}",

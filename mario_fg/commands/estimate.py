@@ -14,7 +14,7 @@ from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import Trajectory, write_trajectory
 from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import initial_state, strapdown
-from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.config import CLASSICAL, SENSOR_SETS, GraphConfig
 from mario_fg.graph.incremental import SMOOTHERS, solve_incremental
 from mario_fg.graph.smoother import GraphSolution, imu_rate_trajectory, solve_batch
 
@@ -77,6 +77,9 @@ def estimate(
     ``{backbone}-base`` network + the analytic factors of ``sensors`` + PoseNet gait cues with
     ``pose`` / ``all``) or ``hybrid`` (the fused network + analytic factors + gait cues).
 
+    ``classical`` uses ``graph.config.CLASSICAL`` (a tighter convergence tolerance) unless
+    ``graph_config`` is given. Every graph with the magnetometer is AHRS-aided by default
+    (``GraphConfig.attitude_prior``).
     ``smoother`` (classical): ``batch``, ``isam2`` or ``fixed-lag`` (window ``lag_s`` seconds).
     ``imu_rate`` (batch graphs): poses at every primary-IMU sample instead of at keyframes.
     ``graph_config`` (graph methods): base settings, e.g. fault protections; ``keyframe_hz`` and ``sensors`` override it.
@@ -109,7 +112,7 @@ def estimate(
     if method == "classical":
         if sensors not in SENSOR_SETS:
             raise InputError(f"sensor set '{sensors}' has no analytic factors: the pose prior needs --method network")
-        config = replace(graph_config or GraphConfig(), keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[sensors])
+        config = replace(graph_config or CLASSICAL, keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[sensors])
         if smoother == "batch":
             solution = solve_batch(rec, config, progress=progress)
             return imu_rate_trajectory(rec, solution) if imu_rate else solution.trajectory

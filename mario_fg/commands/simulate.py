@@ -1,7 +1,7 @@
 """``mario-fg simulate``: synthetic Aria-like recordings, or a whole benchmark.
 
     mario-fg simulate --scenario mixed --duration 1200 --seed 1 --out rec.h5 \\
-        [--tum gt.tum] [--tlio DIR] [--plot fig.png] [--noise-free]
+        [--tum gt.tum] [--tlio DIR] [--plot fig.png] [--noise-free] [--fault pressure-step:step_pa=20 ...]
     mario-fg simulate --virtual closed_loop_trajectory.csv --out rec.h5
     mario-fg simulate --benchmark DIR [--subjects 10] [--per-subject 2] [--duration 600]
 """
@@ -15,6 +15,7 @@ import time
 
 from mario_fg.errors import InputError
 from mario_fg.sim.config import SCENARIOS, SimConfig
+from mario_fg.sim.faults import FAULT_TYPES, parse_fault
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,6 +25,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--subject", type=int, default=None, help="subject id (default: the seed)")
     p.add_argument("--noise-free", action="store_true", help="ideal sensors (no noise, bias, offsets, disturbances)")
+    p.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KIND[:key=value,...]",
+        help=f"inject a sensor fault, repeatable ({', '.join(FAULT_TYPES)}; vectors as a/b/c), e.g. dropout:stream=baro,t_s=10,duration_s=3",
+    )
     p.add_argument("--out", help="output recording (.h5)")
     p.add_argument("--tum", help="also write the ground-truth device trajectory as TUM")
     p.add_argument("--tlio", help="also export to a TLIO sequence folder")
@@ -42,6 +50,8 @@ def _check(args: argparse.Namespace) -> None:
         raise InputError(f"unknown scenario {args.scenario!r} (choose from {', '.join(SCENARIOS)})")
     if args.duration is not None and not (math.isfinite(args.duration) and 1.0 <= args.duration <= 24 * 3600):
         raise InputError(f"--duration must be between 1 s and 24 h, got {args.duration}")
+    if args.fault and (args.benchmark or args.virtual):
+        raise InputError("--fault is for single simulated recordings (not with --benchmark or --virtual)")
     if args.benchmark:
         if args.subjects < 1 or args.per_subject < 1:
             raise InputError("--subjects and --per-subject must be at least 1")
@@ -81,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         subject_id=args.subject,
         noise_free=args.noise_free,
+        faults=[parse_fault(spec) for spec in args.fault],
     )
     start = time.perf_counter()
     if args.virtual:

@@ -22,8 +22,10 @@ values and exact to the nanosecond for times.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import h5py
@@ -119,7 +121,8 @@ class _Reader:
     def fail(self, where: str, problem: str) -> InputError:
         return InputError(f"{self.source}: stream '{where}': {problem}")
 
-    def array(self, group: str, key: str, required: bool = True) -> np.ndarray | None:
+    def array(self, group: str, key: str, required: bool = True, rows: slice = slice(None)) -> np.ndarray | None:
+        """Dataset ``group/key`` (only ``rows`` of it, for per-sample datasets)."""
         g = self.f.get(group)
         if g is None or key not in g:
             if required:
@@ -128,13 +131,15 @@ class _Reader:
         obj = g[key]
         if not isinstance(obj, h5py.Dataset):
             raise self.fail(group, f"'{key}' is not a dataset")
+        if not (np.issubdtype(obj.dtype, np.number) or np.issubdtype(obj.dtype, np.bool_)):
+            raise self.fail(group, f"dataset '{key}' is not numeric (dtype {obj.dtype})")
         try:
-            return obj[()]
+            return obj[()] if rows == slice(None) or obj.ndim == 0 else obj[rows]
         except (OSError, ValueError) as exc:
             raise self.fail(group, f"dataset '{key}' is unreadable ({exc})") from exc
 
-    def times(self, group: str, start_ns: int) -> np.ndarray:
-        t_ns = self.array(group, "t_ns")
+    def times(self, group: str, start_ns: int, rows: slice = slice(None)) -> np.ndarray:
+        t_ns = self.array(group, "t_ns", rows=rows)
         if not np.issubdtype(t_ns.dtype, np.integer):
             raise self.fail(group, f"'t_ns' must be integer nanoseconds, got {t_ns.dtype}")
         return _from_ns(t_ns, start_ns)
@@ -152,28 +157,94 @@ class _Reader:
         return value.decode() if isinstance(value, bytes) else str(value)
 
 
-def _read_imu(r: _Reader, role: str, start_ns: int) -> ImuStream:
+def _read_imu(r: _Reader, role: str, start_ns: int, rows: slice) -> ImuStream:
     noise = None
     attrs = r.f[role].attrs
     if all(k in attrs for k in _NOISE_KEYS):
         noise = ImuNoise(**{k: float(attrs[k]) for k in _NOISE_KEYS})
     return ImuStream(
         name=r.name(role),
-        t=r.times(role, start_ns),
-        gyro=r.array(role, "gyro"),
-        accel=r.array(role, "accel"),
+        t=r.times(role, start_ns, rows),
+        gyro=r.array(role, "gyro", rows=rows),
+        accel=r.array(role, "accel", rows=rows),
         T_B_S=r.extrinsic(role),
         noise=noise,
-        temperature=r.array(role, "temperature", required=False),
+        temperature=r.array(role, "temperature", required=False, rows=rows),
     )
+
+
+def read_times(f: h5py.File, source: str, start_ns: int) -> dict[str, np.ndarray]:
+    """The timestamps (s from ``start_ns``) of every stream of an open file (and the ground truth), by role."""
+    if "imu" not in f:
+        raise InputError(f"{source}: stream 'imu': missing (the primary IMU is required)")
+    r = _Reader(f, source)
+    return {role: r.times(role, start_ns) for role in ("imu", "imu2", "mag", "baro", "ground_truth") if role in f}
+
+
+def read_sensors(f: h5py.File, source: str, start_ns: int, metadata: dict, rows: dict[str, slice] | None = None) -> Recording:
+    """The sensor streams of an open file (``rows``: per role, the samples to read; default all)."""
+    r = _Reader(f, source)
+    rows = rows or {}
+    every = slice(None)
+    if "imu" not in r.f:
+        raise InputError(f"{r.source}: stream 'imu': missing (the primary IMU is required)")
+    rec = Recording(imu=_read_imu(r, "imu", start_ns, rows.get("imu", every)), start_ns=start_ns, metadata=metadata)
+    if "imu2" in r.f:
+        rec.imu2 = _read_imu(r, "imu2", start_ns, rows.get("imu2", every))
+    if "mag" in r.f:
+        sel = rows.get("mag", every)
+        rec.mag = MagStream(
+            name=r.name("mag"),
+            t=r.times("mag", start_ns, sel),
+            field=r.array("mag", "field", rows=sel),
+            T_B_S=r.extrinsic("mag"),
+            noise_std=_optional_float(r.attr("mag", "noise_std")),
+        )
+    if "baro" in r.f:
+        sel = rows.get("baro", every)
+        rec.baro = BaroStream(
+            name=r.name("baro"),
+            t=r.times("baro", start_ns, sel),
+            pressure=r.array("baro", "pressure", rows=sel),
+            temperature=r.array("baro", "temperature", required=False, rows=sel),
+            T_B_S=r.extrinsic("baro"),
+            noise_std=_optional_float(r.attr("baro", "noise_std")),
+        )
+    return rec
 
 
 def _optional_float(value) -> float | None:
     return None if value is None else float(value)
 
 
-def load_recording(path: str | os.PathLike, validate: bool = True) -> Recording:
-    """Read a recording file; raise :class:`InputError` (one line) on any problem."""
+def read_ground_truth(f: h5py.File, source: str, start_ns: int, rows: slice | None = None) -> GroundTruth:
+    """``/ground_truth`` of an open file; with ``rows``, only those poses and no lower body or labels."""
+    r = _Reader(f, source)
+    g = "ground_truth"
+    if rows is not None:
+        return GroundTruth(
+            t=r.times(g, start_ns, rows), p=r.array(g, "p", rows=rows), q=r.array(g, "q", rows=rows), v=r.array(g, "v", False, rows)
+        )
+    names = json.loads(r.attr(g, "activity_names", "[]"))
+    lower_body = None
+    if "lower_body" in f[g]:
+        lbg = "ground_truth/lower_body"
+        lower_body = LowerBodyPose(t=r.times(lbg, start_ns), joint_pos=r.array(lbg, "joint_pos"), joint_rot=r.array(lbg, "joint_rot"))
+    activity = r.array(g, "activity", required=False)
+    return GroundTruth(
+        t=r.times(g, start_ns),
+        p=r.array(g, "p"),
+        q=r.array(g, "q"),
+        v=r.array(g, "v", required=False),
+        lower_body=lower_body,
+        activity=None if activity is None else activity.astype(np.int64),
+        activity_names=tuple(names),
+    )
+
+
+@contextlib.contextmanager
+def open_recording(path: str | os.PathLike) -> Iterator[tuple[h5py.File, int, dict]]:
+    """The open file of a recording with its ``start_ns`` and metadata, header checked (:class:`InputError`)."""
     source = str(path)
     p = Path(path)
     if not p.exists():
@@ -185,60 +256,38 @@ def load_recording(path: str | os.PathLike, validate: bool = True) -> Recording:
     except OSError as exc:
         raise InputError(f"{source}: not a readable HDF5 file (truncated or corrupt?): {exc}") from exc
     with f:
-        fmt = f.attrs.get("format")
-        fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
-        if fmt != FORMAT_NAME:
-            raise InputError(f"{source}: not a mario-fg recording (format attribute {fmt!r})")
-        version = int(f.attrs.get("version", -1))
-        if version != FORMAT_VERSION:
-            raise InputError(f"{source}: unsupported recording format version {version} (this reader: {FORMAT_VERSION})")
-        start_ns = int(f.attrs.get("start_ns", 0))
         try:
-            metadata = json.loads(f.attrs.get("metadata", "{}"))
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{source}: metadata attribute is not valid JSON ({exc.msg})") from exc
-        r = _Reader(f, source)
-        if "imu" not in f:
-            raise InputError(f"{source}: stream 'imu': missing (the primary IMU is required)")
-        rec = Recording(imu=_read_imu(r, "imu", start_ns), start_ns=start_ns, metadata=metadata)
-        if "imu2" in f:
-            rec.imu2 = _read_imu(r, "imu2", start_ns)
-        if "mag" in f:
-            rec.mag = MagStream(
-                name=r.name("mag"),
-                t=r.times("mag", start_ns),
-                field=r.array("mag", "field"),
-                T_B_S=r.extrinsic("mag"),
-                noise_std=_optional_float(r.attr("mag", "noise_std")),
-            )
-        if "baro" in f:
-            rec.baro = BaroStream(
-                name=r.name("baro"),
-                t=r.times("baro", start_ns),
-                pressure=r.array("baro", "pressure"),
-                temperature=r.array("baro", "temperature", required=False),
-                T_B_S=r.extrinsic("baro"),
-                noise_std=_optional_float(r.attr("baro", "noise_std")),
-            )
-        if "ground_truth" in f:
-            g = "ground_truth"
-            names = json.loads(r.attr(g, "activity_names", "[]"))
-            lower_body = None
-            if "lower_body" in f[g]:
-                lbg = "ground_truth/lower_body"
-                lower_body = LowerBodyPose(
-                    t=r.times(lbg, start_ns), joint_pos=r.array(lbg, "joint_pos"), joint_rot=r.array(lbg, "joint_rot")
-                )
-            activity = r.array(g, "activity", required=False)
-            rec.ground_truth = GroundTruth(
-                t=r.times(g, start_ns),
-                p=r.array(g, "p"),
-                q=r.array(g, "q"),
-                v=r.array(g, "v", required=False),
-                lower_body=lower_body,
-                activity=None if activity is None else activity.astype(np.int64),
-                activity_names=tuple(names),
-            )
+            fmt = f.attrs.get("format")
+            fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
+            if fmt != FORMAT_NAME:
+                raise InputError(f"{source}: not a mario-fg recording (format attribute {fmt!r})")
+            version = int(f.attrs.get("version", -1))
+            if version != FORMAT_VERSION:
+                raise InputError(f"{source}: unsupported recording format version {version} (this reader: {FORMAT_VERSION})")
+            start_ns = int(f.attrs.get("start_ns", 0))
+            try:
+                metadata = json.loads(f.attrs.get("metadata", "{}"))
+            except json.JSONDecodeError as exc:
+                raise InputError(f"{source}: metadata attribute is not valid JSON ({exc.msg})") from exc
+            yield f, start_ns, metadata
+        except InputError:
+            raise
+        except (KeyError, RuntimeError, OSError, ValueError, TypeError) as exc:
+            # h5py's errors on a damaged object tree (bad B-tree, misaligned messages, ...)
+            raise InputError(f"{source}: corrupt HDF5 structure ({type(exc).__name__}: {exc})") from exc
+
+
+def load_recording(path: str | os.PathLike, validate: bool = True, ground_truth: bool = True) -> Recording:
+    """Read a recording file; raise :class:`InputError` (one line) on any problem.
+
+    ``ground_truth=False`` skips ``/ground_truth`` (an estimator does not need it, and on a
+    2-hour recording it is the largest group: about 1 GB of poses at 1 kHz).
+    """
+    source = str(path)
+    with open_recording(path) as (f, start_ns, metadata):
+        rec = read_sensors(f, source, start_ns, metadata)
+        if ground_truth and "ground_truth" in f:
+            rec.ground_truth = read_ground_truth(f, source, start_ns)
     if validate:
         rec.validate(source)
     return rec

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mario_fg.data.quality import warn_degraded
 from mario_fg.data.recording import BaroStream, GroundTruth, ImuStream, MagStream, Recording, require
 
 GRAVITY = 9.81
@@ -40,7 +41,7 @@ def check_times(t: np.ndarray, source: str, stream: str) -> None:
 
 def check_values(name: str, x: np.ndarray, n: int, width: int | None, source: str, stream: str) -> None:
     """Array ``x`` must have ``n`` rows (and ``width`` columns when given) and be finite."""
-    shape_ok = x.shape[0] == n and (x.ndim == 1 if width is None else x.shape[1:] == (width,))
+    shape_ok = x.ndim >= 1 and x.shape[0] == n and (x.ndim == 1 if width is None else x.shape[1:] == (width,))
     expected = f"({n},)" if width is None else f"({n}, {width})"
     require(shape_ok, source, stream, f"'{name}' has shape {x.shape}, expected {expected}")
     bad = ~np.isfinite(x)
@@ -131,8 +132,12 @@ def validate_ground_truth(gt: GroundTruth, source: str) -> None:
         require(bool(finite), source, stream, "joint positions or rotations contain NaN or Inf")
 
 
-def validate_recording(rec: Recording, source: str = "recording") -> None:
-    """Validate every stream of ``rec``; the first problem raises :class:`InputError`."""
+def validate_recording(rec: Recording, source: str = "recording", warn: bool = True) -> None:
+    """Validate every stream of ``rec``; the first problem raises :class:`InputError`.
+
+    A recording that passes is then checked for gaps, clipping and clock offsets, which
+    only warn (:func:`mario_fg.data.quality.warn_degraded`; skipped with ``warn=False``).
+    """
     validate_imu(rec.imu, source, "imu")
     if rec.imu2 is not None:
         validate_imu(rec.imu2, source, "imu2")
@@ -142,3 +147,5 @@ def validate_recording(rec: Recording, source: str = "recording") -> None:
         validate_baro(rec.baro, source)
     if rec.ground_truth is not None:
         validate_ground_truth(rec.ground_truth, source)
+    if warn:
+        warn_degraded(rec, source)

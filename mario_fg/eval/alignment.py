@@ -8,6 +8,7 @@ gravity-aware inertial odometry).
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from mario_fg.geometry import rot_z
 
@@ -18,7 +19,11 @@ def umeyama_se3(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """R, t minimising sum ||R src_i + t - dst_i||^2 over rotations R (det +1)."""
     mu_s, mu_d = src.mean(axis=0), dst.mean(axis=0)
     cov = (dst - mu_d).T @ (src - mu_s) / len(src)
-    U, _, Vt = np.linalg.svd(cov)
+    U, sv, Vt = np.linalg.svd(cov)
+    if sv[1] <= 1e-12 * sv[0] or sv[0] == 0.0:
+        # collinear points (e.g. two poses): the rotation about their line is free; take the smallest
+        R = np.eye(3) if sv[0] == 0.0 else Rotation.align_vectors([U[:, 0]], [Vt[0]])[0].as_matrix()
+        return R, mu_d - R @ mu_s
     S = np.eye(3)
     if np.linalg.det(U) * np.linalg.det(Vt) < 0:
         S[2, 2] = -1.0

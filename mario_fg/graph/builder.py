@@ -12,6 +12,12 @@ interval); magnetometer field heading (``factors.mag_field.mag_field_heading_fac
 with a hard-iron offset state (prior ``hard_iron_sigma_ut``), Cauchy kernel, gross outliers
 gated on the raw field norm; optionally zero velocity where a classical stillness detector
 fires; priors on the first state.
+
+Fault protections (``graph.gating``, switches in ``GraphConfig``, docs/robustness.md): the
+magnetometer field gate (norm and dip), the baro step test (the bias random walk widened at
+a step), the two-IMU bias-jump test (both bias random walks widened there), gap bridging
+(uniform keyframes and unknown-motion noise over IMU dropouts, no baro factor without baro
+samples) and the IMU2 clock search range.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ from factors.mag_field import mag_field_heading_factor
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.estimate.strapdown import NavState
 from mario_fg.geometry import rotation_from_wxyz
+from mario_fg.graph import gating
+from mario_fg.graph.attitude import attitude_prior_factors
 from mario_fg.graph.config import DEFAULT_IMU_NOISE, GraphConfig
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
@@ -79,15 +87,35 @@ class Preintegrated:
     params: gtsam.PreintegrationCombinedParams
 
 
-def preintegrate(imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig) -> Preintegrated:
-    """Preintegrate ``imu`` (moved to the body origin) over each [kf_t[k], kf_t[k+1]), zero-bias linearisation."""
+def widened_params(imu: ImuStream, scale: float, config: GraphConfig, dt: float, gap: bool, jump: bool) -> gtsam.PreintegrationCombinedParams:
+    """Parameters of one interval of ``dt`` s: unknown-motion noise over a gap, a bias jump's random walk."""
+    p = imu_params(imu, scale, config)
+    if gap:
+        p.setGyroscopeCovariance(config.gap_gyro_noise_density**2 * np.eye(3))
+        p.setAccelerometerCovariance(config.gap_accel_noise_density**2 * np.eye(3))
+    if jump:
+        p.setBiasOmegaCovariance(config.bias_jump_gyro_sigma**2 / dt * np.eye(3))
+        p.setBiasAccCovariance(config.bias_jump_accel_sigma**2 / dt * np.eye(3))
+    return p
+
+
+def preintegrate(imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig, jumps: np.ndarray | None = None) -> Preintegrated:
+    """Preintegrate ``imu`` (moved to the body origin) over each [kf_t[k], kf_t[k+1]), zero-bias linearisation.
+
+    With ``config.bridge_gaps`` intervals over a dropout get :func:`widened_params`, as do the
+    intervals flagged in ``jumps`` (bool per interval: a detected bias jump).
+    """
     imu = imu_at_body_origin(imu)
     params = imu_params(imu, scale, config)
+    gaps = gating.gap_intervals(imu.t, kf_t, config.gap_factor) if config.bridge_gaps else np.zeros(len(kf_t) - 1, dtype=bool)
+    jumps = np.zeros(len(kf_t) - 1, dtype=bool) if jumps is None else jumps
     pims = []
     zero = gtsam.imuBias.ConstantBias()
     samples = np.hstack([imu.accel, imu.gyro])
     for k in range(len(kf_t) - 1):
-        pim = gtsam.PreintegratedCombinedMeasurements(params, zero)
+        special = gaps[k] or jumps[k]
+        p = widened_params(imu, scale, config, float(kf_t[k + 1] - kf_t[k]), gaps[k], jumps[k]) if special else params
+        pim = gtsam.PreintegratedCombinedMeasurements(p, zero)
         meas, dt = interval_measurements(imu.t, samples, kf_t[k], kf_t[k + 1])
         for m, d in zip(meas, dt):
             pim.integrateMeasurement(m[:3], m[3:], float(d))
@@ -130,6 +158,8 @@ class ClassicalGraph:
     keyframe_factors: list[list[int]] = field(default_factory=list)
     stillness: np.ndarray | None = None
     baro_altitude: np.ndarray | None = None
+    detections: dict[str, int] = field(default_factory=dict)
+    """Fault protections that fired: counts of flagged intervals or rejected samples."""
 
 
 def keyframe_times(rec: Recording, hz: float) -> np.ndarray:
@@ -154,6 +184,8 @@ def _mag_gate(rec: Recording, config: GraphConfig) -> np.ndarray:
 def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> ClassicalGraph:
     """Assemble the classical graph of ``rec`` starting from ``start`` (the first keyframe's state)."""
     kf_t = keyframe_times(rec, config.keyframe_hz)
+    if config.bridge_gaps:
+        kf_t = gating.fill_gaps(kf_t, config.keyframe_hz)
     n = len(kf_t)
     present = rec.streams()
     missing = sorted(s for s in config.sensors if s not in present)
@@ -165,13 +197,19 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> Classic
     g = gtsam.NonlinearFactorGraph()
     offset = 0.0
     imu2 = None
+    jumps = None
     if use_imu2:
-        offset = estimate_time_offset(rec.imu, rec.imu2) if config.align_imu2_clock else 0.0
-        imu2 = preintegrate(shifted(rec.imu2, offset), kf_t, config.imu2_noise_scale, config)
+        offset = estimate_time_offset(rec.imu, rec.imu2, config.imu2_max_offset_s) if config.align_imu2_clock else 0.0
+        aligned = shifted(rec.imu2, offset)
+        if config.bias_jump_test:
+            jumps = gating.bias_jump_intervals(
+                rec.imu, aligned, kf_t, config.bias_jump_k_sigma, config.bias_jump_min_gyro_rads, config.bias_jump_min_accel_mps2
+            )
+        imu2 = preintegrate(aligned, kf_t, config.imu2_noise_scale, config, jumps)
     cg = ClassicalGraph(
         graph=g,
         kf_t=kf_t,
-        imu1=preintegrate(rec.imu, kf_t, config.imu_noise_scale, config),
+        imu1=preintegrate(rec.imu, kf_t, config.imu_noise_scale, config, jumps),
         imu2=imu2,
         imu2_offset_s=offset,
         has_baro=use_baro,
@@ -179,6 +217,10 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> Classic
     )
     cg.interval_factors = [[] for _ in range(n - 1)]
     cg.keyframe_factors = [[] for _ in range(n)]
+    if jumps is not None:
+        cg.detections["imu_bias_jump_intervals"] = int(jumps.sum())
+    if config.bridge_gaps:
+        cg.detections["imu_gap_intervals"] = int(gating.gap_intervals(rec.imu.t, kf_t, config.gap_factor).sum())
 
     def add(factor, bucket: list[int]) -> None:
         bucket.append(g.size())
@@ -206,6 +248,9 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> Classic
         _add_baro(rec, cg, config, add)
     if use_mag:
         _add_mag(rec, cg, config, add)
+    if config.attitude_prior and use_mag:
+        for k, factor in attitude_prior_factors(rec, start, kf_t, config.attitude_prior_sigma_deg, config.attitude_prior_every_s):
+            add(factor, cg.keyframe_factors[k])
     return cg
 
 
@@ -214,17 +259,33 @@ def _add_baro(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> N
     half = 0.5 / config.keyframe_hz
     pressure = np.array([_window_mean(rec.baro.t, rec.baro.pressure, t - half, t + half) for t in kf_t])
     cg.baro_altitude = factors.isa_altitude_from_pressure(pressure)
+    counts = np.searchsorted(rec.baro.t, kf_t + half) - np.searchsorted(rec.baro.t, kf_t - half)
+    measured = counts > 0 if config.bridge_gaps else np.ones(len(kf_t), dtype=bool)
+    steps = np.zeros(len(kf_t) - 1, dtype=bool)
+    if config.baro_step_test:
+        steps = gating.baro_step_intervals(kf_t, cg.baro_altitude, rec.imu, config.baro_step_k_sigma, config.baro_step_min_m)
+        steps &= measured[1:] & measured[:-1]
+        cg.detections["baro_step_intervals"] = int(steps.sum())
+    cg.detections["baro_unmeasured_keyframes"] = int((~measured).sum())
     for k, p in enumerate(pressure):
         bucket = cg.keyframe_factors[k]
-        add(factors.baro_pressure_factor(X(k), baro_bias_key(k), float(p), config.baro_sigma_m), bucket)
+        if measured[k]:
+            add(factors.baro_pressure_factor(X(k), baro_bias_key(k), float(p), config.baro_sigma_m), bucket)
         if k == 0:
             continue
-        add(factors.random_walk_factor(baro_bias_key(k - 1), baro_bias_key(k), config.baro_bias_rw, float(kf_t[k] - kf_t[k - 1])), bucket)
+        dt = float(kf_t[k] - kf_t[k - 1])
+        rw = config.baro_step_sigma_m / np.sqrt(dt) if steps[k - 1] else config.baro_bias_rw
+        add(factors.random_walk_factor(baro_bias_key(k - 1), baro_bias_key(k), rw, dt), bucket)
 
 
 def _add_mag(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> None:
     R_B_S = rec.mag.T_B_S[:3, :3]
     keep = _mag_gate(rec, config)
+    if config.mag_gate_field:
+        up = gating.up_in_body(rec.imu, rec.mag.t)
+        gate = gating.mag_field_gate(rec.mag.field, R_B_S, up, config.mag_gate_norm_tol_frac, config.mag_gate_dip_tol_deg)
+        cg.detections["mag_rejected_by_field_gate"] = int((keep & ~gate.keep).sum())
+        keep &= gate.keep
     add(
         gtsam.PriorFactorVector(HARD_IRON_KEY, np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(3, config.hard_iron_sigma_ut)),
         cg.keyframe_factors[0],

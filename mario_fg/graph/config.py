@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from mario_fg.data.recording import ImuNoise
 
@@ -38,7 +38,37 @@ class GraphConfig:
     conflict and made the estimate worse; the gait cues of the pose prior replace it.
     ``max_iterations`` / ``rel_tol`` bound each Levenberg-Marquardt solve (``graph.solver``):
     on IMU graphs the error falls by > 90 % in the first few iterations, then crawls (< 0.5 %
-    per iteration) along poorly observable directions, so the default stops at 0.1 %.
+    per iteration) along poorly observable directions. Learned graphs gave the same ATE at
+    0.1 % and 1e-6 (and a 30 s one took 85 iterations at 0.01 %), so the default stops at
+    0.1 %. The classical graph needs more: stopping at 0.1 % left +all on a 90 s walk at
+    heading RMSE 3.2 deg (rotation 9.8 deg), 0.01 % reached 1.7 / 6.1 deg, 1e-7 1.6 / 5.5 deg;
+    ``CLASSICAL`` holds its settings.
+    ``attitude_prior`` (with the magnetometer): the orientation smoother's attitude as loose
+    rotation priors (``graph.attitude``). On by default: without it the magnetometer's heading
+    offset psi0, the hard iron and the gyro bias traded against each other under simulated
+    indoor disturbances (graph-fused TLIO +all, 60 s walk: heading RMSE 52.8 deg, ATE 28.4 m;
+    with it 7.2 deg, 2.95 m), and the classical graph's heading was unbounded on 20-min walks.
+
+    Fault protections (``graph.gating``; all on by default, ``without_protection()`` turns
+    them off, by name of ``PROTECTIONS``, for comparisons; ``docs/robustness.md``):
+
+    * ``mag_gate_field``: magnetometer samples are kept only if, after a robust sphere fit of
+      the hard iron, the field norm is within ``mag_gate_norm_tol_frac`` and its dip angle
+      within ``mag_gate_dip_tol_deg`` of the recording's robust median (not the site field:
+      with the little tilt of a worn head the hard iron along up is poorly observed, which
+      shifts every sample's norm and dip alike). Independent of the raw-norm gate
+      ``mag_max_norm_dev_frac`` and the robust kernel ``mag_robust``.
+    * ``baro_step_test``: a keyframe-to-keyframe baro altitude jump the IMU does not explain
+      (over ``baro_step_k_sigma`` robust sigmas and ``baro_step_min_m``) lets the baro bias
+      jump there (random-walk sigma ``baro_step_sigma_m`` for that interval).
+    * ``bias_jump_test`` (with the second IMU): a jump of the two IMUs' bias difference
+      lets both biases jump in that interval (sigmas ``bias_jump_accel_sigma`` m/s^2,
+      ``bias_jump_gyro_sigma`` rad/s); floors ``bias_jump_min_*``.
+    * ``bridge_gaps``: keyframes continue every 1/keyframe_hz s through a primary-IMU
+      dropout; IMU intervals overlapping a hole of over ``gap_factor`` sample periods are
+      preintegrated with the noise densities of unknown head motion (``gap_*_noise_density``);
+      keyframes without baro samples get no baro factor (not an interpolated one).
+    * ``imu2_max_offset_s``: search range of the second-IMU clock alignment.
     """
 
     keyframe_hz: float = 10.0
@@ -55,7 +85,7 @@ class GraphConfig:
     baro_bias_rw: float = 0.05
     baro_bias_initial_sigma: float = 5.0
     mag_sigma_rad: float = 0.15
-    mag_robust: str = "cauchy"
+    mag_robust: str | None = "cauchy"
     mag_max_norm_dev_frac: float = 0.5
     hard_iron_sigma_ut: float = 20.0
     zupt: bool = False
@@ -63,6 +93,48 @@ class GraphConfig:
     zupt_gyro_std_max: float = 0.02
     zupt_accel_std_max: float = 0.1
     zupt_sigma: float = 0.05
+    mag_gate_field: bool = True
+    mag_gate_norm_tol_frac: float = 0.15
+    mag_gate_dip_tol_deg: float = 10.0
+    baro_step_test: bool = True
+    baro_step_k_sigma: float = 6.0
+    baro_step_min_m: float = 0.3
+    baro_step_sigma_m: float = 5.0
+    bias_jump_test: bool = True
+    bias_jump_k_sigma: float = 6.0
+    bias_jump_min_gyro_rads: float = 0.01
+    bias_jump_min_accel_mps2: float = 0.16
+    bias_jump_accel_sigma: float = 0.5
+    bias_jump_gyro_sigma: float = 0.05
+    bridge_gaps: bool = True
+    gap_factor: float = 3.0
+    gap_accel_noise_density: float = 1.0
+    gap_gyro_noise_density: float = 0.3
+    imu2_max_offset_s: float = 0.1
+    attitude_prior: bool = True
+    attitude_prior_sigma_deg: float = 3.0
+    attitude_prior_every_s: float = 1.0
     chunk_s: float = 5.0
     max_iterations: int = 30
     rel_tol: float = 1e-3
+
+    def without_protection(self, *names: str) -> GraphConfig:
+        """This config with the named fault protections (``PROTECTIONS``; all when none named) off."""
+        off: dict = {}
+        for name in names or PROTECTIONS:
+            off.update(PROTECTIONS[name])
+        return replace(self, **off)
+
+
+PROTECTIONS: dict[str, dict] = {
+    "mag": {"mag_robust": None, "mag_max_norm_dev_frac": float("inf"), "mag_gate_field": False},
+    "baro_step": {"baro_step_test": False},
+    "bias_jump": {"bias_jump_test": False},
+    "gaps": {"bridge_gaps": False},
+    "clock": {"align_imu2_clock": False},
+}
+"""Each fault protection and the ``GraphConfig`` values that switch it off."""
+
+
+CLASSICAL = GraphConfig(max_iterations=100, rel_tol=1e-4)
+"""The classical estimator's graph (``mario-fg estimate --method classical``): tighter convergence."""

@@ -152,19 +152,20 @@ def solve_graph(
     return solution
 
 
-def copy_keys(values: gtsam.Values, keys) -> gtsam.Values:
-    """The entries of ``values`` for ``keys`` (typed by the key's symbol letter)."""
+def copy_keys(values: gtsam.Values, keys, rename: dict[int, int] | None = None) -> gtsam.Values:
+    """The entries of ``values`` for ``keys`` (typed by the key's symbol letter), under ``rename[key]`` if given."""
     out = gtsam.Values()
     for key in keys:
         letter = chr(gtsam.Symbol(key).chr())
+        new = rename.get(key, key) if rename else key
         if letter == "x":
-            out.insert(key, values.atPose3(key))
+            out.insert(new, values.atPose3(key))
         elif letter in "vi":
-            out.insert(key, values.atVector(key))
+            out.insert(new, values.atVector(key))
         elif letter in "bc":
-            out.insert(key, values.atConstantBias(key))
+            out.insert(new, values.atConstantBias(key))
         else:
-            out.insert(key, values.atDouble(key))
+            out.insert(new, values.atDouble(key))
     return out
 
 

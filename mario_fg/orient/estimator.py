@@ -31,6 +31,7 @@ from mario_fg.orient.measurements import (
     rest_mask,
 )
 
+
 @dataclass(frozen=True)
 class OrientationResult:
     """Smoother output (W = ENU, B = IMU frame).

@@ -28,6 +28,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+from mario_fg.sim.faults import Fault, fault_to_dict
+
 SCENARIOS: tuple[str, ...] = ("walk", "stairs", "office", "mixed")
 
 
@@ -96,6 +98,7 @@ class SimConfig:
 
     ``noise_free`` switches every sensor error off (white noise, biases, scale, time
     offsets, jitter, hard/soft iron, disturbances, weather, steps): the physics tests use it.
+    ``faults`` are injected on top (``sim.faults``; applied with ``noise_free`` too).
     """
 
     scenario: str = "walk"
@@ -115,7 +118,10 @@ class SimConfig:
     mag: MagConfig = field(default_factory=MagConfig)
     baro: BaroConfig = field(default_factory=BaroConfig)
     site: SiteConfig = field(default_factory=SiteConfig)
+    faults: list[Fault] = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        """JSON-serialisable copy (for ``Recording.metadata``)."""
-        return asdict(self)
+        """JSON-serialisable copy (for ``Recording.metadata``); faults carry their ``kind``."""
+        d = asdict(self)
+        d["faults"] = [fault_to_dict(f) for f in self.faults]
+        return d

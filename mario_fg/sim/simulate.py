@@ -14,6 +14,7 @@ from mario_fg.sim.activities import ACTIVITY_NAMES, Segment, make_schedule
 from mario_fg.sim.barometer import device_temperature, simulate_barometer
 from mario_fg.sim.config import SimConfig
 from mario_fg.sim.device import sensor_extrinsics
+from mario_fg.sim.faults import apply_faults
 from mario_fg.sim.gait import LowerBodyMotion, simulate_lower_body
 from mario_fg.sim.head import head_motion
 from mario_fg.sim.imu import simulate_imu
@@ -73,7 +74,7 @@ def site_metadata(cfg: SimConfig) -> dict:
 
 
 def simulate(cfg: SimConfig, progress: bool = False) -> Simulation:
-    """Run the simulator (deterministic for a given config, seed included).
+    """Run the simulator (deterministic for a given config, seed included); ``cfg.faults`` are injected last.
 
     ``progress`` shows a tqdm bar over the stages (body, head, sensors, ground truth).
     """
@@ -117,6 +118,8 @@ def simulate(cfg: SimConfig, progress: bool = False) -> Simulation:
         "ik_clamped_samples": body.ik_clamped,
     }
     rec = Recording(ground_truth=gt, metadata=metadata, **streams)
+    if cfg.faults:
+        rec = apply_faults(rec, cfg.faults, lambda t: traj.pose(t + traj.t0)[1])
     return Simulation(recording=rec, subject=subject, schedule=schedule, body=body, trajectory=traj)
 
 

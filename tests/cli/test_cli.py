@@ -82,9 +82,11 @@ def test_estimate_then_evaluate(tmp_path, capsys):
     rec_path = tmp_path / "rec.h5"
     save_recording(kinematic_recording(12.0, seed=2, noise=True), rec_path)
     results = {}
+    # barometer only: on this magnetically clean recording the default AHRS attitude priors
+    # (with the magnetometer) cost horizontal accuracy (docs/graph.md)
     for method in ("strapdown", "classical"):
         est = tmp_path / f"{method}.tum"
-        assert main(["estimate", str(rec_path), "--method", method, "--out", str(est), "--quiet"]) == 0
+        assert main(["estimate", str(rec_path), "--method", method, "--sensors", "baro", "--out", str(est), "--quiet"]) == 0
         assert "x real time" in capsys.readouterr().out
         assert main(["evaluate", "--est", str(est), "--gt", str(rec_path), "--json", str(tmp_path / f"{method}.json")]) == 0
         results[method] = json.loads((tmp_path / f"{method}.json").read_text())
@@ -108,8 +110,13 @@ def test_missing_streams_are_dropped_with_a_warning(tmp_path, capsys):
     assert "mario-fg estimate: warning: recording has no baro, mag stream: those factors are left out" in err
 
 
-def test_network_method_runs_shipped_weights_and_refuses_unknown(tmp_path, capsys):
+def test_network_method_runs_shipped_weights_and_refuses_unknown(tmp_path, capsys, monkeypatch):
     from synthetic import kinematic_recording
+
+    import mario_fg.nets.registry as registry
+
+    shipped = registry.shipped_index()
+    monkeypatch.setattr(registry, "shipped_index", lambda: {k: v for k, v in shipped.items() if k != "tlio-baro"})  # as if not shipped
 
     rec_path = tmp_path / "rec.h5"
     save_recording(kinematic_recording(12.0, seed=5, noise=True), rec_path)

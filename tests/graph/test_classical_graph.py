@@ -1,4 +1,7 @@
-"""The classical graph on a consistent synthetic recording: each aux factor does its job."""
+"""The classical graph on a consistent synthetic recording: each aux factor does its job.
+
+The AHRS attitude priors are off here: these tests check the analytic factors themselves
+(tests/graph/test_attitude_prior.py covers the priors)."""
 
 from __future__ import annotations
 
@@ -22,7 +25,7 @@ def noisy():
 
 
 def _metrics(rec, sensors):
-    sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS[sensors]))
+    sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS[sensors], attitude_prior=False))
     return sol, evaluate_trajectories(sol.trajectory, ground_truth_trajectory(rec.ground_truth)).metrics
 
 
@@ -79,7 +82,7 @@ def test_noise_free_recording_recovered_to_centimetres_with_every_sensor_set():
     rec = kinematic_recording(20.0, seed=0, noise=False)
     gt = ground_truth_trajectory(rec.ground_truth)
     for sensors in SENSOR_SETS:
-        sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS[sensors]))
+        sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS[sensors], attitude_prior=False))
         m = evaluate_trajectories(sol.trajectory, gt).metrics
         assert m["ate_h"] < 0.03, sensors
         assert m["ate_v"] < 0.1, sensors
@@ -88,7 +91,7 @@ def test_noise_free_recording_recovered_to_centimetres_with_every_sensor_set():
 
 def test_all_sensors_beat_every_single_one_on_noisy_data(noisy):
     gt = ground_truth_trajectory(noisy.ground_truth)
-    ate = {s: evaluate_trajectories(solve_batch(noisy, GraphConfig(sensors=SENSOR_SETS[s])).trajectory, gt).metrics["ate"] for s in SENSOR_SETS}
+    ate = {s: evaluate_trajectories(solve_batch(noisy, GraphConfig(sensors=SENSOR_SETS[s], attitude_prior=False)).trajectory, gt).metrics["ate"] for s in SENSOR_SETS}
     assert ate["all"] < min(ate[s] for s in ("base", "sec-imu", "baro", "mag"))
 
 
@@ -97,7 +100,7 @@ def test_incremental_smoothers_agree_with_batch(noisy, smoother):
     from mario_fg.graph.incremental import solve_incremental
 
     gt = ground_truth_trajectory(noisy.ground_truth)
-    config = GraphConfig(sensors=SENSOR_SETS["all"])
+    config = GraphConfig(sensors=SENSOR_SETS["all"], attitude_prior=False)
     batch = evaluate_trajectories(solve_batch(noisy, config).trajectory, gt).metrics
     result = solve_incremental(noisy, config, smoother, lag_s=3.0)
     inc = evaluate_trajectories(result.trajectory, gt).metrics
@@ -111,7 +114,7 @@ def test_imu_rate_output_follows_truth_between_keyframes():
     from mario_fg.graph.smoother import imu_rate_trajectory
 
     rec = kinematic_recording(10.0, seed=0, noise=False)
-    sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS["all"]))
+    sol = solve_batch(rec, GraphConfig(sensors=SENSOR_SETS["all"], attitude_prior=False))
     dense = imu_rate_trajectory(rec, sol)
     assert len(dense) == len(rec.imu.t) and np.all(np.diff(dense.t) > 0)
     gt = ground_truth_trajectory(rec.ground_truth)

@@ -15,7 +15,8 @@ def test_index_matches_files_and_size() -> None:
     index = shipped_index()
     files = sorted(p.name for p in WEIGHTS_DIR.glob("*.pt"))
     assert files == sorted(r["file"] for r in index.values())
-    assert sum((WEIGHTS_DIR / f).stat().st_size for f in files) < 10e6
+    # 28 models (6 sensor sets x 4 backbones, PoseNet, 3 fusion/gravity ablations), ~0.4 MB each
+    assert sum((WEIGHTS_DIR / f).stat().st_size for f in files) < 15e6
     for rec in index.values():
         assert {"command", "seed", "data", "validation"} <= set(rec)
 

@@ -1,0 +1,88 @@
+"""Time windows of a recording, from memory or read piece by piece from an HDF5 file.
+
+The fixed-lag smoother (:func:`mario_fg.graph.incremental.solve_incremental`) works through a
+long recording one window at a time, so it never holds more than a window of samples.
+``window(t_a, t_b)`` gives the primary IMU on exactly [t_a, t_b] (the window's keyframes then
+sit on the same samples as the whole recording's) and every other stream on
+[t_a - ``MARGIN_S``, t_b + ``MARGIN_S``] (interpolation across the window's ends; at least
+its two nearest samples when it has a dropout there, so every window keeps every stream). Ground
+truth comes along as poses only (no lower body or labels): the estimator's start state is
+the true one when it is known (:func:`mario_fg.estimate.strapdown.initial_state`).
+:class:`FileWindows` keeps only the timestamps of each stream in memory and reads the
+samples of a window with HDF5 slicing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Protocol
+
+import numpy as np
+
+from mario_fg.data.h5format import open_recording, read_ground_truth, read_sensors, read_times
+from mario_fg.data.recording import GroundTruth, Recording
+from mario_fg.data.validation import validate_recording
+
+MARGIN_S = 0.5
+_SAMPLE_FIELDS = ("t", "gyro", "accel", "field", "pressure", "temperature", "p", "q", "v")
+
+
+class RecordingWindows(Protocol):
+    """What the windowed smoother needs: the primary-IMU times and a window reader."""
+
+    imu_t: np.ndarray
+
+    def window(self, t_a: float, t_b: float) -> Recording: ...
+
+
+def window_rows(times: dict[str, np.ndarray], t_a: float, t_b: float) -> dict[str, slice]:
+    """Per stream role, the sample rows of the window [t_a, t_b] (see the module docstring)."""
+    rows = {}
+    for role, t in times.items():
+        margin = 0.0 if role == "imu" else MARGIN_S
+        lo, hi = int(np.searchsorted(t, t_a - margin, "left")), int(np.searchsorted(t, t_b + margin, "right"))
+        if role != "imu" and hi - lo < 2:  # a stream in a dropout (or over) still gives its nearest samples
+            lo = max(0, min(lo, len(t) - 2))
+            hi = min(len(t), lo + 2)
+        rows[role] = slice(lo, hi)
+    return rows
+
+
+class MemoryWindows:
+    """Windows of a recording already in memory (views, no copies)."""
+
+    def __init__(self, rec: Recording):
+        self.rec = rec
+        self.imu_t = rec.imu.t
+
+    def window(self, t_a: float, t_b: float) -> Recording:
+        streams: dict = dict(self.rec.streams())
+        gt = self.rec.ground_truth
+        if gt is not None:
+            streams["ground_truth"] = GroundTruth(t=gt.t, p=gt.p, q=gt.q, v=gt.v)
+        rows = window_rows({role: s.t for role, s in streams.items()}, t_a, t_b)
+        cut = {
+            role: dataclasses.replace(s, **{f: getattr(s, f)[rows[role]] for f in _SAMPLE_FIELDS if getattr(s, f, None) is not None})
+            for role, s in streams.items()
+        }
+        return Recording(start_ns=self.rec.start_ns, metadata=self.rec.metadata, **cut)
+
+
+class FileWindows:
+    """Windows of a mario-fg HDF5 recording, read from disk when asked for (validated, without warnings)."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = str(path)
+        with open_recording(path) as (f, start_ns, _metadata):
+            self.times = read_times(f, self.path, start_ns)
+        self.imu_t = self.times["imu"]
+
+    def window(self, t_a: float, t_b: float) -> Recording:
+        rows = window_rows(self.times, t_a, t_b)
+        with open_recording(self.path) as (f, start_ns, metadata):
+            rec = read_sensors(f, self.path, start_ns, metadata, rows=rows)
+            if "ground_truth" in rows:
+                rec.ground_truth = read_ground_truth(f, self.path, start_ns, rows["ground_truth"])
+        validate_recording(rec, f"{self.path} [{t_a:.1f}, {t_b:.1f}] s", warn=False)
+        return rec

@@ -1,0 +1,51 @@
+"""AHRS attitude priors for the classical graph: the IMU + magnetometer orientation smoother
+(``mario_fg.orient``, the BROAD-validated estimator) as loose rotation priors on keyframe poses.
+
+Without velocity aiding the IMU-only graph leaves tilt and gyro bias free to trade against
+unpenalised velocity, and the magnetometer factors alone did not bound the heading on 20-min
+simulated walks (``results/classical_benchmark.md``). The orientation smoother uses the
+accelerometer as a gravity reference and the magnetometer for heading, so its attitude bounds
+both. Loosely coupled: the smoother has seen the same gyro, so the priors are spaced
+``attitude_prior_every_s`` apart with ``attitude_prior_sigma_deg`` each; their errors are
+correlated over seconds, which the spacing and the sigma absorb rather than model.
+
+Factor: ``gtsam.PriorFactorPose3`` with sigmas (sigma_rot x 3 rad, 1e6 x 3 m): a built-in
+rotation-only prior (on the right-perturbation tangent of the pose).
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import X
+
+from mario_fg.data.recording import Recording
+from mario_fg.data.resample import common_span
+from mario_fg.estimate.strapdown import NavState
+
+FREE_TRANSLATION_SIGMA_M = 1e6
+
+
+def ahrs_attitude(rec: Recording, start: NavState, t: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) R_W_B of the orientation smoother at times ``t`` (s), anchored to ``start.q``."""
+    from mario_fg.train.features import RATE_HZ, recording_streams
+
+    R = recording_streams(rec, "orient", q0=start.q).R
+    idx = np.clip(np.rint((t - common_span(rec)[0]) * RATE_HZ).astype(int), 0, len(R) - 1)
+    return R[idx]
+
+
+def attitude_prior_keyframes(kf_t: np.ndarray, every_s: float) -> np.ndarray:
+    """Indices of the keyframes that get a prior: about one per ``every_s`` seconds, never keyframe 0."""
+    step = max(int(round(every_s / float(np.median(np.diff(kf_t))))), 1) if len(kf_t) > 1 else 1
+    return np.arange(step, len(kf_t), step)
+
+
+def attitude_prior_factors(rec: Recording, start: NavState, kf_t: np.ndarray, sigma_deg: float, every_s: float) -> list[tuple[int, gtsam.NonlinearFactor]]:
+    """(keyframe index, rotation prior) pairs from the orientation smoother."""
+    ks = attitude_prior_keyframes(kf_t, every_s)
+    if len(ks) == 0:
+        return []
+    R = ahrs_attitude(rec, start, kf_t[ks])
+    noise = gtsam.noiseModel.Diagonal.Sigmas(np.r_[[np.radians(sigma_deg)] * 3, [FREE_TRANSLATION_SIGMA_M] * 3])
+    return [(int(k), gtsam.PriorFactorPose3(X(int(k)), gtsam.Pose3(gtsam.Rot3(Rk), np.zeros(3)), noise)) for k, Rk in zip(ks, R)]

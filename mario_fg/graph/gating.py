@@ -1,0 +1,240 @@
+"""Fault detectors of the classical graph: which samples or keyframe intervals to distrust.
+
+All run before the solve, from the raw streams, so they cost a few vectorised passes.
+
+* Magnetometer (``mag_field_gate``): the hard iron is removed by a robust fit of the raw
+  field (uT) to a sphere with a constant vertical component (``hard_iron_fit``); the corrected field's norm and its dip below the horizontal (up
+  direction in B from a gyro/accelerometer complementary filter, ``up_in_body``) must stay within
+  tolerances of a reference: the recording's robust median, or the site field of the
+  recording metadata. A steel beam changes norm or dip (or both); the Earth field does not.
+* Barometer (``baro_step_intervals``): baro altitude increments between keyframes minus
+  the IMU's vertical displacement (specific force along the local up, its 1 s mean removed,
+  integrated twice) are locally constant for any head motion; an increment far (robust
+  k-sigma) from its neighbours' median is a pressure step (door, HVAC) not a movement.
+* IMU (``bias_jump_intervals``): with two IMUs on one rigid body the difference of their
+  body-frame angular rates (rad/s) and body-origin specific forces (m/s^2) is the bias
+  difference plus noise; a jump (the largest within 2 s) of its median (robust to the brief disagreements of fast
+  turns, from scale errors) between the 2 s before and after a keyframe, larger than
+  robust k-sigma and a floor, is a bias jump of one of them.
+* Gaps (``gap_intervals``): keyframe intervals that overlap a hole of more than
+  ``gap_factor`` nominal sample periods in a stream.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import maximum_filter1d, uniform_filter1d
+
+from mario_fg.data.recording import ImuStream
+from mario_fg.preprocess.lever_arm import imu_at_body_origin
+
+GRAVITY = 9.81
+MAD_TO_SIGMA = 1.4826
+
+
+def robust_sigma(x: np.ndarray) -> float:
+    """1.4826 x median absolute deviation (a Gaussian's sigma, insensitive to outliers)."""
+    return float(MAD_TO_SIGMA * np.median(np.abs(x - np.median(x)))) if len(x) else 0.0
+
+
+def hard_iron_fit(field_S: np.ndarray, up_S: np.ndarray, prior_sigma_ut: float = 20.0, iterations: int = 8) -> np.ndarray:
+    """Hard iron (3,) uT of raw samples ``field_S`` (N,3) across the mean up direction of ``up_S`` (N,3).
+
+    Linear equations per sample in (h, d = F^2 - |h|^2, c = vertical field), Cauchy-reweighted:
+    the sphere |m - h| = F as (2 m.h + d - |m|^2) / (2 |m|), and the constant vertical
+    component (m - h).u = c. A worn head turns mostly about up, so the component of h along
+    the mean up is unobservable (it trades with F and c): it is held at 0 by a tight prior,
+    the other two by a weak one (``prior_sigma_ut``); the gate then uses only what is observed.
+    """
+    n = len(field_S)
+    u_mean = up_S.mean(axis=0) / max(float(np.linalg.norm(up_S.mean(axis=0))), 1e-9)
+    basis = np.linalg.svd(np.eye(3) - np.outer(u_mean, u_mean))[0][:, :2]
+    scale = 1.0 / (2.0 * np.maximum(np.linalg.norm(field_S, axis=1), 1e-9))
+    A = np.zeros((2 * n + 3, 5))
+    y = np.zeros(2 * n + 3)
+    A[:n, :3] = 2.0 * field_S * scale[:, None]
+    A[:n, 3] = scale
+    y[:n] = np.einsum("ij,ij->i", field_S, field_S) * scale
+    A[n : 2 * n, :3] = -up_S
+    A[n : 2 * n, 4] = -1.0
+    y[n : 2 * n] = -np.einsum("ij,ij->i", field_S, up_S)
+    A[2 * n, :3] = u_mean / 0.01
+    A[2 * n + 1 :, :3] = basis.T / prior_sigma_ut
+    w = np.ones(2 * n + 3)
+    for _ in range(iterations):
+        sol, *_ = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)
+        res = A @ sol - y
+        for part in (slice(0, n), slice(n, 2 * n)):
+            c = max(2.0 * robust_sigma(res[part]), 0.1)
+            w[part] = 1.0 / np.sqrt(1.0 + (res[part] / c) ** 2)
+    return sol[:3]
+
+
+def up_in_body(imu: ImuStream, t: np.ndarray, tau_s: float = 2.0, rate_hz: float = 100.0) -> np.ndarray:
+    """Unit up direction in B (N,3) at times ``t``: a complementary filter of gyro and accelerometer.
+
+    At ``rate_hz`` the up vector is carried by the angular rate (du/dt = -w x u) and pulled
+    toward the specific-force direction with time constant ``tau_s``: head accelerations
+    (a 1 s mean of the specific force is off by up to ~7 deg in turns) average out, and a
+    gyro bias b tilts it by only ~b tau.
+    """
+    R = imu.T_B_S[:3, :3]
+    dt = 1.0 / rate_hz
+    edges = np.arange(imu.t[0], imu.t[-1] + dt, dt)
+    idx = np.clip(np.searchsorted(imu.t, edges), 0, len(imu.t) - 1)
+    cw = np.vstack([np.zeros((1, 3)), np.cumsum(imu.gyro @ R.T, axis=0)])
+    cf = np.vstack([np.zeros((1, 3)), np.cumsum(imu.accel @ R.T, axis=0)])
+    count = np.maximum(np.diff(idx), 1)[:, None]
+    w = (cw[idx[1:]] - cw[idx[:-1]]) / count
+    f = (cf[idx[1:]] - cf[idx[:-1]]) / count
+    f_dir = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-9)
+    alpha = min(dt / tau_s, 1.0)
+    u = f_dir[:20].mean(axis=0)
+    u /= np.linalg.norm(u)
+    out = np.empty_like(f_dir)
+    for k in range(len(f_dir)):
+        u = u - np.cross(w[k], u) * dt
+        u = u + alpha * (f_dir[k] - u)
+        u /= np.linalg.norm(u)
+        out[k] = u
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    up = np.column_stack([np.interp(t, mid, out[:, k]) for k in range(3)])
+    return up / np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-9)
+
+
+@dataclass
+class MagGate:
+    """Outcome of :func:`mag_field_gate`: kept samples, hard iron (uT, S), norms (uT), dips (deg), references."""
+
+    keep: np.ndarray
+    hard_iron: np.ndarray
+    norm: np.ndarray
+    dip_deg: np.ndarray
+    ref_norm: float
+    ref_dip_deg: float
+
+
+def mag_field_gate(
+    field_S: np.ndarray,
+    R_B_S: np.ndarray,
+    up_B: np.ndarray,
+    norm_tol_frac: float,
+    dip_tol_deg: float,
+) -> MagGate:
+    """Keep samples whose hard-iron-corrected norm (uT) and dip (deg) are near their robust medians."""
+    hard = hard_iron_fit(field_S, up_B @ R_B_S)
+    m_B = (field_S - hard) @ R_B_S.T
+    norm = np.linalg.norm(m_B, axis=1)
+    dip = np.rad2deg(np.arcsin(np.clip(-np.einsum("ij,ij->i", m_B, up_B) / np.maximum(norm, 1e-9), -1.0, 1.0)))
+    ref_norm, ref_dip = float(np.median(norm)), float(np.median(dip))
+    keep = (np.abs(norm - ref_norm) <= norm_tol_frac * ref_norm) & (np.abs(dip - ref_dip) <= dip_tol_deg)
+    return MagGate(keep=keep, hard_iron=hard, norm=norm, dip_deg=dip, ref_norm=ref_norm, ref_dip_deg=ref_dip)
+
+
+def _imu_vertical_position(imu: ImuStream, t: np.ndarray, window_s: float = 1.0) -> np.ndarray:
+    """Vertical displacement (m) at ``t`` from the IMU alone, up to a linear trend of unknown velocity.
+
+    Specific force along the local up minus its ``window_s`` mean (which also removes the bias
+    and gravity), integrated twice.
+    """
+    f_B = imu.accel @ imu.T_B_S[:3, :3].T
+    n = max(int(round(window_s * imu.rate_hz)), 1)
+    mean = uniform_filter1d(f_B, n, axis=0, mode="nearest")
+    up = mean / np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-9)
+    a = np.einsum("ij,ij->i", f_B, up)
+    a = a - uniform_filter1d(a, n, mode="nearest")
+    dt = np.diff(imu.t, prepend=imu.t[0])
+    v = np.cumsum(a * dt)
+    z = np.cumsum(v * dt)
+    return np.interp(t, imu.t, z)
+
+
+def baro_step_intervals(
+    kf_t: np.ndarray, altitude: np.ndarray, imu: ImuStream, k_sigma: float, min_step_m: float, window_s: float = 1.0
+) -> np.ndarray:
+    """Boolean per keyframe interval: a barometric altitude jump (m) the IMU does not explain, and its neighbours."""
+    if len(kf_t) < 3:
+        return np.zeros(max(len(kf_t) - 1, 0), dtype=bool)
+    r = np.diff(altitude - _imu_vertical_position(imu, kf_t, window_s))
+    dt = float(np.median(np.diff(kf_t)))
+    half = max(int(round(window_s / dt)), 1)
+    padded = np.pad(r, half, mode="edge")
+    local = np.array([np.median(padded[i : i + 2 * half + 1]) for i in range(len(r))])
+    dev = r - local
+    threshold = max(k_sigma * robust_sigma(dev), min_step_m)
+    return _dilate(np.abs(dev) > threshold)
+
+
+def _dilate(flags: np.ndarray) -> np.ndarray:
+    out = flags.copy()
+    out[1:] |= flags[:-1]
+    out[:-1] |= flags[1:]
+    return out
+
+
+def _median_jump(x: np.ndarray, at: np.ndarray, n: int) -> np.ndarray:
+    """|median of x over the n grid samples from index ``at`` - median over the n before| (0 without full windows)."""
+    med = np.median(np.lib.stride_tricks.sliding_window_view(x, n, axis=0), axis=-1)
+    valid = (at >= n) & (at + n <= len(x))
+    i = np.clip(at, n, len(x) - n)
+    return np.where(valid, np.linalg.norm(med[i] - med[i - n], axis=1), 0.0)
+
+
+def bias_jump_intervals(
+    imu1: ImuStream,
+    imu2: ImuStream,
+    kf_t: np.ndarray,
+    k_sigma: float,
+    min_gyro_rads: float,
+    min_accel_mps2: float,
+    window_s: float = 2.0,
+) -> np.ndarray:
+    """Boolean per keyframe interval: a jump of the two IMUs' bias difference at its start keyframe (or its neighbours)."""
+    a, b = imu_at_body_origin(imu1), imu_at_body_origin(imu2)
+    grid = np.arange(max(a.t[0], b.t[0]), min(a.t[-1], b.t[-1]), 0.01)
+    if len(grid) < 2 or len(kf_t) < 2:
+        return np.zeros(max(len(kf_t) - 1, 0), dtype=bool)
+
+    def diff(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.interp(grid, a.t, x1[:, k]) - np.interp(grid, b.t, x2[:, k]) for k in range(3)])
+
+    flags = np.zeros(len(kf_t), dtype=bool)
+    at = np.searchsorted(grid, kf_t)
+    n = int(round(window_s / (grid[1] - grid[0])))
+    per_window = max(int(round(window_s / float(np.median(np.diff(kf_t))))), 1)
+    if len(grid) < 2 * n:
+        return flags[:-1]
+    for d, floor in ((diff(a.gyro, b.gyro), min_gyro_rads), (diff(a.accel, b.accel), min_accel_mps2)):
+        jump = _median_jump(d, at, n)
+        peak = jump >= maximum_filter1d(jump, 2 * per_window + 1, mode="nearest")
+        flags |= peak & (jump > max(k_sigma * robust_sigma(jump), floor))
+    return _dilate(flags[:-1])
+
+
+def gap_intervals(t: np.ndarray, kf_t: np.ndarray, gap_factor: float = 3.0) -> np.ndarray:
+    """Boolean per keyframe interval: it overlaps a hole in the stamps ``t`` longer than ``gap_factor`` median periods."""
+    out = np.zeros(max(len(kf_t) - 1, 0), dtype=bool)
+    if len(t) < 2:
+        return out
+    d = np.diff(t)
+    holes = np.flatnonzero(d > gap_factor * np.median(d))
+    for i in holes:
+        out |= (kf_t[:-1] < t[i + 1]) & (kf_t[1:] > t[i])
+    out |= kf_t[1:] > t[-1] + gap_factor * float(np.median(d))
+    out |= kf_t[:-1] < t[0] - gap_factor * float(np.median(d))
+    return out
+
+
+def fill_gaps(kf_t: np.ndarray, hz: float) -> np.ndarray:
+    """Keyframe times with uniform ones (every 1/hz s) inserted where consecutive ones are over 1.5/hz apart."""
+    if len(kf_t) < 2:
+        return kf_t
+    parts = [kf_t[:1]]
+    for a, b in zip(kf_t[:-1], kf_t[1:]):
+        if b - a > 1.5 / hz:
+            n = int(round((b - a) * hz))
+            parts.append(a + (b - a) * np.arange(1, n) / n)
+        parts.append(np.array([b]))
+    return np.concatenate(parts)

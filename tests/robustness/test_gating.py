@@ -1,0 +1,99 @@
+"""Each detector flags the injected fault and keeps the clean samples (simulated, seeded)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import factors
+from mario_fg.graph import gating
+from mario_fg.graph.builder import _window_mean, keyframe_times
+from mario_fg.preprocess.time_offset import estimate_time_offset
+from mario_fg.sim import simulate_recording
+from mario_fg.sim.config import SimConfig
+from mario_fg.sim.faults import ImuBiasJump, MagDisturbance, PressureStep, TimeOffset
+
+
+def rec_with(*faults, seed=1, duration=30.0, noise_free=False):
+    return simulate_recording(SimConfig(duration=duration, seed=seed, noise_free=noise_free, faults=list(faults)))
+
+
+def mag_gate(rec):
+    up = gating.up_in_body(rec.imu, rec.mag.t)
+    return gating.mag_field_gate(rec.mag.field, rec.mag.T_B_S[:3, :3], up, 0.15, 10.0)
+
+
+def test_mag_gate_rejects_the_steel_disturbance_and_keeps_the_earth_field():
+    rec = rec_with(MagDisturbance(t_start_s=10.0, duration_s=6.0, field_w_ut=(30.0, -20.0, 15.0)), noise_free=True)
+    gate = mag_gate(rec)
+    t = rec.mag.t
+    assert not gate.keep[(t >= 10.0) & (t <= 16.0)].any()
+    assert gate.keep[(t < 9.0) | (t > 17.0)].all()
+    clean = mag_gate(rec_with(noise_free=True))
+    assert clean.keep.all()
+    assert clean.ref_norm == pytest.approx(48.0, rel=0.05)
+    assert clean.ref_dip_deg == pytest.approx(64.0, abs=3.0)
+
+
+def test_mag_gate_with_hard_iron_and_noise():
+    rec = rec_with(MagDisturbance(t_start_s=10.0, duration_s=6.0), seed=4)
+    t = rec.mag.t
+    gate = mag_gate(rec)
+    assert not gate.keep[(t >= 10.0) & (t <= 16.0)].any()
+    assert gate.keep[(t < 9.0) | (t > 17.0)].mean() > 0.85
+
+
+def test_hard_iron_fit_recovers_the_offset_across_up_and_holds_the_rest_at_zero():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    R = Rotation.from_rotvec(rng.normal(size=(400, 3)) * [0.05, 0.05, 2.0]).as_matrix()
+    field_w = 48.0 * np.array([np.cos(np.deg2rad(64)), 0.0, -np.sin(np.deg2rad(64))])
+    up_s = np.einsum("nji,j->ni", R, [0.0, 0.0, 1.0])
+    m = np.einsum("nji,j->ni", R, field_w) + [5.0, -12.0, 7.0] + rng.normal(0, 0.4, (400, 3))
+    h = gating.hard_iron_fit(m, up_s)
+    np.testing.assert_allclose(h[:2], [5.0, -12.0], atol=0.3)
+    assert abs(h[2]) < 0.2
+
+
+def baro_flags(rec):
+    kf = keyframe_times(rec, 10.0)
+    p = np.array([_window_mean(rec.baro.t, rec.baro.pressure, t - 0.05, t + 0.05) for t in kf])
+    return kf, gating.baro_step_intervals(kf, factors.isa_altitude_from_pressure(p), rec.imu, 6.0, 0.3)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_baro_step_test_flags_a_door_step_only(seed):
+    kf, flags = baro_flags(rec_with(PressureStep(t_s=15.0, step_pa=12.0), seed=seed))
+    flagged = kf[:-1][flags]
+    assert len(flagged) >= 1 and np.all(np.abs(flagged - 15.0) <= 0.35)
+    assert not baro_flags(rec_with(seed=seed))[1].any()
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_bias_jump_test_flags_the_jump_only(seed):
+    def flags(rec):
+        kf = keyframe_times(rec, 10.0)
+        return kf[:-1][gating.bias_jump_intervals(rec.imu, rec.imu2, kf, 6.0, 0.01, 0.16)]
+
+    flagged = flags(rec_with(ImuBiasJump(t_s=15.0), seed=seed))
+    assert len(flagged) >= 1 and np.all(np.abs(flagged - 15.0) <= 0.5)
+    assert len(flags(rec_with(ImuBiasJump(t_s=15.0, accel_mps2=(0.0, 0.0, 0.0), gyro_rads=(0.0, 0.0, 0.02)), seed=seed))) >= 1
+    assert len(flags(rec_with(seed=seed))) == 0
+
+
+def test_gap_intervals_and_fill_gaps():
+    t = np.r_[np.arange(0.0, 1.0, 0.01), np.arange(2.0, 3.0, 0.01)]
+    kf = gating.fill_gaps(np.r_[np.arange(0.0, 0.95, 0.1), 2.0, 2.1], 10.0)
+    np.testing.assert_allclose(kf, np.arange(0.0, 2.15, 0.1), atol=1e-9)
+    gaps = gating.gap_intervals(t, kf)
+    expected = (kf[:-1] < 2.0) & (kf[1:] > 0.99)
+    np.testing.assert_array_equal(gaps, expected)
+
+
+@pytest.mark.slow
+def test_clock_alignment_needs_the_wider_search_for_tens_of_ms():
+    rec = rec_with(TimeOffset(stream="imu2", offset_s=0.03), duration=20.0)
+    offset = estimate_time_offset(rec.imu, rec.imu2, 0.1)
+    assert offset == pytest.approx(0.03, abs=0.002)
+    assert estimate_time_offset(rec.imu, rec.imu2) == 0.0

@@ -1,0 +1,61 @@
+"""End to end on short faulty recordings: what each protection changes in the graph and the estimate.
+
+Closer to the truth (classical graph, 20 s, seed 1): the baro step test, the bias-jump test and
+the IMU2 clock alignment. The magnetometer gate and gap bridging did not bring this 20 s
+classical estimate closer; their tests check what they do to the graph (60 s results, which
+differ: results/robustness.md, docs/robustness.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mario_fg.data.trajectory import ground_truth_trajectory
+from mario_fg.estimate.strapdown import initial_state
+from mario_fg.eval import evaluate_trajectories
+from mario_fg.graph.builder import build_graph
+from mario_fg.graph.config import GraphConfig
+from mario_fg.graph.smoother import solve_batch
+from mario_fg.sim import simulate_recording
+from mario_fg.sim.config import SimConfig
+from mario_fg.sim.faults import Dropout, ImuBiasJump, MagDisturbance, PressureStep, TimeOffset
+
+CLOSER = {
+    "baro_step": (PressureStep(t_s=10.0, step_pa=12.0), "ate_v"),
+    "bias_jump": (ImuBiasJump(t_s=10.0), "rot_rmse_deg"),
+    "clock": (TimeOffset(stream="imu2", offset_s=0.03), "ate"),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("protection", list(CLOSER))
+def test_protection_brings_the_estimate_closer_to_truth(protection):
+    fault, metric = CLOSER[protection]
+    rec = simulate_recording(SimConfig(duration=20.0, seed=1, faults=[fault]))
+    gt = ground_truth_trajectory(rec.ground_truth)
+    on = evaluate_trajectories(solve_batch(rec, GraphConfig()).trajectory, gt).metrics[metric]
+    off = evaluate_trajectories(solve_batch(rec, GraphConfig().without_protection(protection)).trajectory, gt).metrics[metric]
+    assert on < off
+
+
+def test_mag_gate_drops_the_heading_factors_of_the_disturbance():
+    rec = simulate_recording(SimConfig(duration=24.0, seed=1, faults=[MagDisturbance(t_start_s=8.0, duration_s=4.0)]))
+    config = GraphConfig(sensors=frozenset({"mag"}))
+    on = build_graph(rec, initial_state(rec), config)
+    off = build_graph(rec, initial_state(rec), config.without_protection("mag"))
+    inside = ((rec.mag.t >= 8.0) & (rec.mag.t <= 12.0)).sum()
+    assert off.graph.size() - on.graph.size() >= inside
+    assert on.graph.size() >= len(on.keyframe_factors[0]) + len(rec.mag.t) // 2
+
+
+@pytest.mark.slow
+def test_gap_bridging_keeps_keyframes_through_an_imu_dropout():
+    rec = simulate_recording(SimConfig(duration=12.0, seed=1, faults=[Dropout(stream="imu", t_s=5.0, duration_s=2.0)]))
+    gt = ground_truth_trajectory(rec.ground_truth)
+    config = GraphConfig(sensors=frozenset({"mag", "baro"}))
+    on = solve_batch(rec, config).trajectory
+    off = solve_batch(rec, config.without_protection("gaps")).trajectory
+    assert np.diff(on.t).max() < 0.11
+    assert np.diff(off.t).max() > 2.0
+    assert np.all(np.isfinite(on.p)) and evaluate_trajectories(on, gt).metrics["ate_v"] < 0.5
