@@ -64,16 +64,17 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--sensors", default="all", choices=tuple(SENSOR_SETS))
     parser.add_argument("--lag", type=float, default=5.0)
+    parser.add_argument("--smoothers", nargs="+", choices=("batch", "isam2", "fixed-lag"), default=["batch", "isam2", "fixed-lag"])
     parser.add_argument("--out", default="results/graph_benchmark.json")
     a = parser.parse_args()
     runs = []
     ctx = mp.get_context("spawn")
-    for smoother in ("batch", "isam2", "fixed-lag"):
+    for smoother in a.smoothers:
         with ctx.Pool(1) as pool:
             runs.append(pool.map(_run, [(smoother, a.scenario, a.duration, a.seed, a.sensors, a.lag)])[0])
         print(json.dumps(runs[-1]))
     payload = {
-        "command": f"python scripts/graph_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seed {a.seed} --sensors {a.sensors} --lag {a.lag:g}",
+        "command": f"python scripts/graph_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seed {a.seed} --sensors {a.sensors} --lag {a.lag:g} --smoothers {' '.join(a.smoothers)}",
         "data": f"simulated '{a.scenario}' recording, {a.duration:g} s, seed {a.seed}, 10 Hz keyframes",
         "runs": runs,
     }
