@@ -147,8 +147,8 @@ def _learned_graph(
     analytic = sensors if graph_gets and sensors in SENSOR_SETS else "base"
     config = replace(graph_config or GraphConfig(), keyframe_hz=keyframe_hz, sensors=SENSOR_SETS[analytic])
     start = initial_state(rec)
-    cg = build_graph(rec, start, config)
     st = network_streams(rec, start)
+    cg = build_graph(rec, start, config, st.R if rec.mag is not None else None)
     add_learned_factors(cg, rec, start, model, keyframe_hz, st)
     if graph_gets and sensors in GAIT_SENSOR_SETS:
         add_gait_factors(cg, rec, st)

@@ -26,11 +26,15 @@ from mario_fg.estimate.strapdown import NavState
 FREE_TRANSLATION_SIGMA_M = 1e6
 
 
-def ahrs_attitude(rec: Recording, start: NavState, t: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) R_W_B of the orientation smoother at times ``t`` (s), anchored to ``start.q``."""
+def ahrs_attitude(rec: Recording, start: NavState, t: np.ndarray, R_200hz: np.ndarray | None = None) -> np.ndarray:
+    """(n, 3, 3) R_W_B of the orientation smoother at times ``t`` (s), anchored to ``start.q``.
+
+    ``R_200hz``: that attitude on the 200 Hz network grid if the caller already has it
+    (``graph.learned.network_streams(...).R`` of a recording with a magnetometer), else computed.
+    """
     from mario_fg.train.features import RATE_HZ, recording_streams
 
-    R = recording_streams(rec, "orient", q0=start.q).R
+    R = recording_streams(rec, "orient", q0=start.q).R if R_200hz is None else R_200hz
     idx = np.clip(np.rint((t - common_span(rec)[0]) * RATE_HZ).astype(int), 0, len(R) - 1)
     return R[idx]
 
@@ -41,11 +45,13 @@ def attitude_prior_keyframes(kf_t: np.ndarray, every_s: float) -> np.ndarray:
     return np.arange(step, len(kf_t), step)
 
 
-def attitude_prior_factors(rec: Recording, start: NavState, kf_t: np.ndarray, sigma_deg: float, every_s: float) -> list[tuple[int, gtsam.NonlinearFactor]]:
-    """(keyframe index, rotation prior) pairs from the orientation smoother."""
+def attitude_prior_factors(
+    rec: Recording, start: NavState, kf_t: np.ndarray, sigma_deg: float, every_s: float, R_200hz: np.ndarray | None = None
+) -> list[tuple[int, gtsam.NonlinearFactor]]:
+    """(keyframe index, rotation prior) pairs from the orientation smoother (``R_200hz``: see :func:`ahrs_attitude`)."""
     ks = attitude_prior_keyframes(kf_t, every_s)
     if len(ks) == 0:
         return []
-    R = ahrs_attitude(rec, start, kf_t[ks])
+    R = ahrs_attitude(rec, start, kf_t[ks], R_200hz)
     noise = gtsam.noiseModel.Diagonal.Sigmas(np.r_[[np.radians(sigma_deg)] * 3, [FREE_TRANSLATION_SIGMA_M] * 3])
     return [(int(k), gtsam.PriorFactorPose3(X(int(k)), gtsam.Pose3(gtsam.Rot3(Rk), np.zeros(3)), noise)) for k, Rk in zip(ks, R)]

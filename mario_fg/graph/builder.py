@@ -181,8 +181,12 @@ def _mag_gate(rec: Recording, config: GraphConfig) -> np.ndarray:
     return np.abs(norm - ref) <= config.mag_max_norm_dev_frac * ref
 
 
-def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> ClassicalGraph:
-    """Assemble the classical graph of ``rec`` starting from ``start`` (the first keyframe's state)."""
+def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_200hz: np.ndarray | None = None) -> ClassicalGraph:
+    """Assemble the classical graph of ``rec`` starting from ``start`` (the first keyframe's state).
+
+    ``attitude_200hz``: the orientation smoother's attitude on the network grid, when the caller
+    has computed it already (the learned graphs), so the AHRS priors do not compute it again.
+    """
     kf_t = keyframe_times(rec, config.keyframe_hz)
     if config.bridge_gaps:
         kf_t = gating.fill_gaps(kf_t, config.keyframe_hz)
@@ -249,7 +253,9 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig) -> Classic
     if use_mag:
         _add_mag(rec, cg, config, add)
     if config.attitude_prior and use_mag:
-        for k, factor in attitude_prior_factors(rec, start, kf_t, config.attitude_prior_sigma_deg, config.attitude_prior_every_s):
+        for k, factor in attitude_prior_factors(
+            rec, start, kf_t, config.attitude_prior_sigma_deg, config.attitude_prior_every_s, attitude_200hz
+        ):
             add(factor, cg.keyframe_factors[k])
     return cg
 
