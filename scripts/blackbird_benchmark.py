@@ -3,7 +3,7 @@
     python scripts/blackbird_benchmark.py [--retrain] [--model-dir results/blackbird_model]
 
 Training data: ``blackbird/train`` through the project's own path (``load_blackbird`` in the
-CPF-like flight frame, ``train.features.recording_streams`` with Vicon attitude, the TLIO
+CPF-like flight frame, ``nets.features.recording_streams`` with Vicon attitude, the TLIO
 window dataset and ``train.loop.run_training``). The first ``FIT_S`` seconds are fitted, the
 rest of ``train/`` selects the checkpoint; ``val/`` is never seen in training. The model is
 saved to ``MODEL_DIR/tlio-base.pt`` with ``MODEL_DIR/model.json`` (command, seed, data, history)
@@ -49,12 +49,12 @@ from mario_fg.graph.builder import build_graph, keyframe_times
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.learned import Calibration, add_learned_factors, keyframe_samples, learned_measurements, network_streams
 from mario_fg.graph.smoother import solve_graph
+from mario_fg.nets.features import RATE_HZ, Augment, Streams, recording_streams
 from mario_fg.nets.inference import integrate, network_trajectory
 from mario_fg.nets.models import ModelConfig
 from mario_fg.nets.registry import load_checkpoint, load_model
 from mario_fg.paths import data_root
 from mario_fg.train.config import DataConfig, TrainConfig, default_cache_dir
-from mario_fg.train.features import RATE_HZ, Augment, Streams, recording_streams
 from mario_fg.train.loop import run_training
 
 SEED = 0

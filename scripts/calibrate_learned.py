@@ -64,10 +64,10 @@ from mario_fg.graph.learned import (
     network_streams,
 )
 from mario_fg.graph.smoother import solve_graph
+from mario_fg.nets.features import RATE_HZ
 from mario_fg.nets.registry import list_models
 from mario_fg.sim import SimConfig, simulate_recording
 from mario_fg.train.dataset import benchmark_root, cached_streams, split_files
-from mario_fg.train.features import RATE_HZ
 
 KEYFRAME_HZ = 10.0
 STILL_SPEED = 0.2

@@ -32,6 +32,7 @@ from mario_fg.data.mps import ground_truth_from_mps, read_mps_trajectory, read_o
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.resample import interp_columns
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 from mario_fg.eval.metrics import aggregate, evaluate_trajectories
 from mario_fg.geometry import rotation_from_wxyz
@@ -91,7 +92,7 @@ def real_head_recording(folder: Path, seed: int, biases: bool = True) -> tuple[R
         cal = read_online_calibration(folder / "online_calibration.jsonl")
         t_spline0_ns = t0_ns + int(round(spline.t0 * 1e9))
         rec.metadata["online_biases"] = {s.name: add_online_biases(s, cal[s.name], t_spline0_ns) for s in (rec.imu, rec.imu2)}
-    rec.validate("real head motion")
+    validate_recording(rec, "real head motion")
     return rec, t0_ns
 
 

@@ -22,9 +22,9 @@ import torch
 
 from mario_fg.atomic import write_text_atomic
 from mario_fg.nets.config import SENSOR_SETS, ModelConfig
+from mario_fg.nets.features import Augment
 from mario_fg.train.config import DataConfig, TrainConfig
 from mario_fg.train.dataset import load_split
-from mario_fg.train.features import Augment
 from mario_fg.train.loop import run_training
 
 REPO = Path(__file__).resolve().parent.parent

@@ -39,8 +39,8 @@ def decimate(traj: Trajectory, rate_hz: float) -> Trajectory:
 def _check_network_input(rec: Recording, method: str, sensors: str, backbone: str) -> None:
     """InputError if ``rec`` is not longer than one window of ``backbone``; warn about streams the network lacks."""
     from mario_fg.nets.config import SENSOR_SETS as NETWORK_SENSOR_SETS
+    from mario_fg.nets.features import RATE_HZ
     from mario_fg.nets.inference import WINDOW
-    from mario_fg.train.features import RATE_HZ
 
     window_s = WINDOW.get(backbone, WINDOW["tlio"]) / RATE_HZ
     if rec.duration <= window_s:

@@ -13,6 +13,7 @@ import json
 import math
 import time
 
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 from mario_fg.sim.config import SCENARIOS, SimConfig
 from mario_fg.sim.faults import FAULT_TYPES, parse_fault
@@ -101,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         rec = simulate_recording(cfg, progress=cfg.duration >= 300.0)
     wall = time.perf_counter() - start
-    rec.validate("simulated recording")
+    validate_recording(rec, "simulated recording")
     save_recording(rec, args.out)
     if args.tum:
         from mario_fg.data.trajectory import ground_truth_trajectory, write_tum

@@ -16,8 +16,8 @@ from pathlib import Path
 
 from mario_fg.errors import InputError
 from mario_fg.nets.config import ARCHS, FUSIONS, SENSOR_SETS, ModelConfig
+from mario_fg.nets.features import ORIENTATIONS
 from mario_fg.train.config import DataConfig, TrainConfig
-from mario_fg.train.features import ORIENTATIONS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

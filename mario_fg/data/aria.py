@@ -49,6 +49,7 @@ import numpy as np
 
 from mario_fg.data.mps import find_mps_files, ground_truth_from_mps, read_mps_trajectory
 from mario_fg.data.recording import BaroStream, ImuStream, MagStream, Recording
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 
 PRIMARY_IMU = "imu-right"
@@ -292,7 +293,7 @@ def load_vrs(
     if ground_truth != "none":
         _attach_mps(rec, Path(path), mps_folder, ground_truth, np.asarray(meta_calib["T_device_cpf"]))
     if validate:
-        rec.validate(source)
+        validate_recording(rec, source)
     return rec
 
 

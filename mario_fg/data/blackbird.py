@@ -28,6 +28,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mario_fg.data.recording import GroundTruth, ImuStream, Recording
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 from mario_fg.geometry import wxyz_from_rotation
 
@@ -98,5 +99,5 @@ def load_blackbird(folder: str | os.PathLike, validate: bool = True) -> Recordin
         metadata={"source": f"blackbird ({d})", "body_frame": "flight frame: +X left, +Y up, +Z forward (S -x, -z, -y)"},
     )
     if validate:
-        rec.validate(str(d))
+        validate_recording(rec, str(d))
     return rec

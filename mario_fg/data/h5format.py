@@ -41,6 +41,7 @@ from mario_fg.data.recording import (
     MagStream,
     Recording,
 )
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 
 FORMAT_NAME = "mario-fg-recording"
@@ -289,5 +290,5 @@ def load_recording(path: str | os.PathLike, validate: bool = True, ground_truth:
         if ground_truth and "ground_truth" in f:
             rec.ground_truth = read_ground_truth(f, source, start_ns)
     if validate:
-        rec.validate(source)
+        validate_recording(rec, source)
     return rec

@@ -25,6 +25,7 @@ from mario_fg.data.h5format import load_recording
 from mario_fg.data.mps import find_mps_files
 from mario_fg.data.recording import Recording
 from mario_fg.data.tlio import is_tlio_folder, load_tlio, recording_from_tlio
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 
 RECORDING_SUFFIXES: tuple[str, ...] = (".h5", ".hdf5")
@@ -64,7 +65,7 @@ def load_any(path: str | os.PathLike, validate: bool = True) -> Recording:
         if is_tlio_folder(p):
             rec = recording_from_tlio(load_tlio(p))
             if validate:
-                rec.validate(str(p))
+                validate_recording(rec, str(p))
             return rec
         if (p / BLACKBIRD_IMU_FILE).is_file() and (p / BLACKBIRD_GT_FILE).is_file():
             return load_blackbird(p, validate=validate)

@@ -149,12 +149,6 @@ class Recording:
         """Seconds covered by the primary IMU."""
         return float(self.imu.t[-1] - self.imu.t[0]) if len(self.imu.t) > 1 else 0.0
 
-    def validate(self, source: str = "recording") -> None:
-        """Raise :class:`InputError` naming ``source``, stream and problem on bad content."""
-        from mario_fg.data.validation import validate_recording
-
-        validate_recording(self, source)
-
 
 def _rate(t: np.ndarray) -> float:
     """Nominal sample rate in Hz from the median interval."""

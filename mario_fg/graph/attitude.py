@@ -32,7 +32,7 @@ def ahrs_attitude(rec: Recording, start: NavState, t: np.ndarray, R_200hz: np.nd
     ``R_200hz``: that attitude on the 200 Hz network grid if the caller already has it
     (``graph.learned.network_streams(...).R`` of a recording with a magnetometer), else computed.
     """
-    from mario_fg.train.features import RATE_HZ, recording_streams
+    from mario_fg.nets.features import RATE_HZ, recording_streams
 
     R = recording_streams(rec, "orient", q0=start.q).R if R_200hz is None else R_200hz
     idx = np.clip(np.rint((t - common_span(rec)[0]) * RATE_HZ).astype(int), 0, len(R) - 1)

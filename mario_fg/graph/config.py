@@ -36,7 +36,7 @@ class GraphConfig:
     ``zupt`` is off by default: a worn head is rarely still, and zero-velocity factors on head
     sway (seen at 0.02-0.2 m/s in simulated standing) let the accelerometer bias absorb the
     conflict and made the estimate worse; the gait cues of the pose prior replace it.
-    ``max_iterations`` / ``rel_tol`` bound each Levenberg-Marquardt solve (``graph.solver``):
+    ``max_iterations`` / ``rel_tol`` bound each Levenberg-Marquardt solve (``mario_fg.solver``):
     on IMU graphs the error falls by > 90 % in the first few iterations, then crawls (< 0.5 %
     per iteration) along poorly observable directions. Learned graphs gave the same ATE at
     0.1 % and 1e-6 (and a 30 s one took 85 iterations at 0.01 %), so the default stops at

@@ -35,8 +35,8 @@ from mario_fg.errors import InputError
 from mario_fg.geometry import heading
 from mario_fg.graph.builder import ClassicalGraph
 from mario_fg.graph.learned import calibration_entry, keyframe_samples
+from mario_fg.nets.features import RATE_HZ, Streams, pose_targets, window
 from mario_fg.nets.registry import list_models, load_model
-from mario_fg.train.features import RATE_HZ, Streams, pose_targets, window
 
 GAIT_SENSOR_SETS = ("pose", "all")
 """Sensor sets whose graph-fused / hybrid graphs get the gait cues."""

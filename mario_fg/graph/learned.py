@@ -39,10 +39,10 @@ from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import NavState
 from mario_fg.geometry import heading, rot_z
 from mario_fg.graph.builder import ClassicalGraph
+from mario_fg.nets.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
 from mario_fg.nets.inference import AIRIO_OUTPUTS, WINDOW
 from mario_fg.nets.models import SENSOR_SETS
 from mario_fg.nets.registry import WEIGHTS_DIR, load_checkpoint, load_model
-from mario_fg.train.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
 
 MEASUREMENT_KIND = {"tlio": "displacement", "eqnio": "displacement", "ronin": "heading_velocity", "airio": "body_velocity"}
 """Backbone -> the factor its output enters as (see module docstring)."""

@@ -4,7 +4,7 @@ Initialising a whole recording by dead reckoning puts the optimiser far from the
 optimum (DESIGN.md: it converges to wrong minima). Instead the keyframes are initialised
 chunk by chunk (``chunk_s``): each chunk is predicted by IMU preintegration from the end of
 the previous one, then solved with the previous chunk's end state held by tight priors.
-The final Levenberg-Marquardt pass over all factors (``graph.solver``) starts from these values.
+The final Levenberg-Marquardt pass over all factors (``mario_fg.solver``) starts from these values.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.covariance import marginal_covariances
-from mario_fg.graph.solver import levenberg_marquardt
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
+from mario_fg.solver import levenberg_marquardt
 
 HOLD_SIGMA = 1e-4
 

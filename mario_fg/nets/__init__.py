@@ -1,7 +1,7 @@
 """Learned models (torch): PoseNet, TLIO, AirIO, RoNIN-LSTM, EqNIO and the multi-sensor fusion module.
 
 ``load_model(name)`` loads a shipped network (``list_models()``); ``build_model(ModelConfig)``
-makes a fresh one. Input conventions: :mod:`mario_fg.train.features`; docs/networks.md.
+makes a fresh one. Input conventions: :mod:`mario_fg.nets.features`; docs/networks.md.
 The torch-dependent names are imported on first use, so that ``mario_fg.nets.config``
 (names, sensor sets, ``ModelConfig``) loads without torch.
 """

@@ -20,9 +20,9 @@ from mario_fg.data.trajectory import Trajectory
 from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import initial_state
 from mario_fg.geometry import heading, rot_z, wxyz_from_rotation
+from mario_fg.nets.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
 from mario_fg.nets.models import SENSOR_SETS
 from mario_fg.nets.registry import load_checkpoint, load_model
-from mario_fg.train.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
 
 WINDOW = {"tlio": 200, "eqnio": 200, "ronin": 200, "airio": 1000}
 """Input window length (samples at 200 Hz) of each backbone."""

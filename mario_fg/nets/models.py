@@ -2,7 +2,7 @@
 
 Inputs are dicts of (B, C, L) float tensors at 200 Hz, one entry per sensor stream
 (:data:`STREAM_CHANNELS`); what the channels hold and in which frame is fixed by
-:mod:`mario_fg.train.features`. Normalisation layers are GroupNorm (per sample) rather than
+:mod:`mario_fg.nets.features`. Normalisation layers are GroupNorm (per sample) rather than
 BatchNorm: identical in training and inference, exact under DDP, batch-size independent.
 
 Outputs (dict):

@@ -15,8 +15,8 @@ import numpy as np
 from gtsam.symbol_shorthand import B, R
 
 from factors.orientation import mag_heading_factor
-from mario_fg.graph.solver import levenberg_marquardt
 from mario_fg.orient.config import OrientConfig
+from mario_fg.solver import levenberg_marquardt
 
 GAUGE_SIGMA = 10.0
 """Std (rad) of the prior on the first keyframe: fixes the heading gauge, nothing else."""
@@ -105,7 +105,7 @@ def solve(
     """Batch Levenberg-Marquardt from the initial keyframe rotations (n,3,3) and bias (3,);
     returns both refined.
 
-    Uses :func:`mario_fg.graph.solver.levenberg_marquardt` (a hand loop in the calling thread:
+    Uses :func:`mario_fg.solver.levenberg_marquardt` (a hand loop in the calling thread:
     gtsam's optimisers call the Python factors from worker threads, ~25x slower here).
     """
     values = gtsam.Values()

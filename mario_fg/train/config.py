@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from mario_fg.nets.config import ModelConfig
-from mario_fg.train.features import Augment
+from mario_fg.nets.features import Augment
 
 CACHE_ENV_VAR = "MARIO_FG_CACHE"
 
@@ -30,7 +30,7 @@ class DataConfig:
     recordings (``<entry>.h5``), e.g. ``mario-fg simulate --benchmark``; if empty, the simulated
     benchmark described by ``sim_*`` is generated into the cache. ``train_orientation`` /
     ``eval_orientation``: attitude source for training and for validation / test inputs
-    (``gt``, ``orient``, ``gyro``; see :mod:`mario_fg.train.features`).
+    (``gt``, ``orient``, ``gyro``; see :mod:`mario_fg.nets.features`).
     """
 
     root: str = ""

@@ -19,10 +19,10 @@ import torch
 from torch.utils.data import Dataset
 
 from mario_fg.data.h5format import load_recording
+from mario_fg.nets.features import Streams, recording_streams, window
 from mario_fg.nets.models import SENSOR_SETS
 from mario_fg.orient import OrientConfig
 from mario_fg.train.config import DataConfig
-from mario_fg.train.features import Streams, recording_streams, window
 
 STREAMS_VERSION = 1
 

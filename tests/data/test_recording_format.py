@@ -9,6 +9,7 @@ from synthetic import make_recording
 
 from mario_fg.data import load_recording, save_recording
 from mario_fg.data.h5format import FORMAT_VERSION
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 
 
@@ -166,5 +167,5 @@ def test_in_memory_validation_errors(edit, message):
     rec = make_recording()
     edit(rec)
     with pytest.raises(InputError) as info:
-        rec.validate("mem")
+        validate_recording(rec, "mem")
     assert message in str(info.value) and str(info.value).startswith("mem: stream '")

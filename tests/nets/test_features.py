@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from mario_fg.geometry import heading, rot_z
+from mario_fg.nets.features import Augment, window
 from mario_fg.train.dataset import WindowDataset, cached_streams, split_files
-from mario_fg.train.features import Augment, window
 
 
 def test_tlio_target_is_displacement_in_first_heading_frame(tiny_streams) -> None:

@@ -15,10 +15,10 @@ import torch.multiprocessing as mp
 from torch.utils.data._utils.collate import default_collate
 
 from mario_fg.cli import main
+from mario_fg.nets.features import Augment
 from mario_fg.nets.models import ModelConfig, build_model
 from mario_fg.train.config import DataConfig, TrainConfig
 from mario_fg.train.dataset import WindowDataset
-from mario_fg.train.features import Augment
 from mario_fg.train.loop import compute_loss, epoch_batches, run_training
 
 SMALL = {"width": 8, "enc_width": 8, "fused_width": 16, "pose_hidden": 16}

@@ -14,6 +14,7 @@ from mario_fg.cli import main
 from mario_fg.data.aria import INSTALL_HINT, imu_valid_times, load_vrs, open_vrs
 from mario_fg.data.load import load_any
 from mario_fg.data.resample import interp_columns
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.preprocess.mag import dip_angle
@@ -49,7 +50,7 @@ def test_streams_rates_and_validation(vrs):
         tol = GEN1_MAG_TOLERANCE if (version, role) == ("Gen1", "mag") else RATE_TOLERANCE[role]
         assert s.rate_hz == pytest.approx(nominal, rel=tol), role
         assert np.all(np.diff(s.t) > 0) and s.t[0] >= 0.0
-    rec.validate("again")
+    validate_recording(rec, "again")
 
 
 def test_units_plausible(vrs):
@@ -217,7 +218,7 @@ def test_nymeria_layout_autodetected_with_mps_ground_truth(tmp_path, gen1_vrs, m
     assert gt.t[0] == pytest.approx(-0.1, abs=1e-3)
     up_of_cpf = rotation_from_wxyz(gt.q).apply([0.0, 1.0, 0.0])
     assert np.median(up_of_cpf[:, 2]) > 0.8
-    rec.validate("nymeria layout")
+    validate_recording(rec, "nymeria layout")
     est = tmp_path / "est.tum"
     assert main(["estimate", str(tmp_path / "seq"), "--method", "strapdown", "--out", str(est)]) == 0
     assert main(["evaluate", "--est", str(est), "--gt", str(tmp_path / "seq")]) == 0

@@ -9,8 +9,8 @@ from mario_fg.data.blackbird import load_blackbird
 from mario_fg.data.load import load_any
 from mario_fg.errors import InputError
 from mario_fg.geometry import GRAVITY_W, heading, rot_z, rotation_from_wxyz
+from mario_fg.nets.features import RATE_HZ, recording_streams, window
 from mario_fg.train.dataset import window_starts
-from mario_fg.train.features import RATE_HZ, recording_streams, window
 
 
 @pytest.fixture

@@ -16,6 +16,7 @@ from mario_fg.data.tlio import (
     tlio_sequence,
     write_tlio,
 )
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import strapdown
 
@@ -42,7 +43,7 @@ def test_file_round_trip_is_exact(tmp_path, rec):
 def test_recording_from_tlio_inverts_the_export(tmp_path, rec):
     seq = load_tlio(export_tlio(rec, tmp_path / "s"))
     back = recording_from_tlio(seq)
-    back.validate("tlio")
+    validate_recording(back, "tlio")
     np.testing.assert_array_equal(back.imu.T_B_S, rec.imu.T_B_S)
     assert back.start_ns == pytest.approx(rec.start_ns, abs=1)
     t_abs = back.imu.t + (back.start_ns - rec.start_ns) * 1e-9

@@ -10,6 +10,7 @@ import pytest
 from mario_fg.cli import main
 from mario_fg.data.h5format import load_recording, save_recording
 from mario_fg.data.tlio import load_tlio
+from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 from mario_fg.geometry import heading, rotation_from_wxyz
 from mario_fg.sim import SimConfig, default_recording, simulate, simulate_recording
@@ -62,7 +63,7 @@ def test_native_rates_and_units(short):
     gt = short.ground_truth
     assert 1.0 / np.median(np.diff(gt.t)) == pytest.approx(1000.0, rel=1e-6)
     assert 1.0 / np.median(np.diff(gt.lower_body.t)) >= 60.0
-    short.validate("sim")
+    validate_recording(short, "sim")
 
 
 def test_noise_matches_configuration():
@@ -168,7 +169,7 @@ def test_virtual_sensors_on_real_mps_trajectory(shared_data):
     if not csv.is_file():
         pytest.skip(f"{csv} not found")
     rec = virtual_recording_from_mps(csv, SimConfig(noise_free=True))
-    rec.validate("virtual")
+    validate_recording(rec, "virtual")
     t, p, R = mps_cpf_poses(csv)
     assert rec.duration == pytest.approx(t[-1], abs=0.02)
     gt = rec.ground_truth
