@@ -5,15 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from mario_fg.data.recording import ImuNoise
+from mario_fg.sensors import SENSOR_SETS as ALL_SENSOR_SETS
+from mario_fg.sensors import auxiliary_sensors
 
-SENSOR_SETS: dict[str, frozenset[str]] = {
-    "base": frozenset(),
-    "sec-imu": frozenset({"imu2"}),
-    "baro": frozenset({"baro"}),
-    "mag": frozenset({"mag"}),
-    "all": frozenset({"imu2", "baro", "mag"}),
-}
-"""The paper's sensor columns for the analytic factors (the primary IMU is always used)."""
+SENSOR_SETS: dict[str, frozenset[str]] = {s: auxiliary_sensors(s) for s in ALL_SENSOR_SETS if s != "pose"}
+"""The sensor sets with analytic factors, each with its auxiliary streams (``mario_fg.sensors``; the primary IMU is always used)."""
 
 DEFAULT_IMU_NOISE = ImuNoise(
     gyro_noise_density=3e-4,

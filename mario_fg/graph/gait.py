@@ -37,8 +37,9 @@ from mario_fg.graph.builder import ClassicalGraph
 from mario_fg.graph.learned import calibration_entry, keyframe_samples
 from mario_fg.nets.features import RATE_HZ, Streams, pose_targets, window
 from mario_fg.nets.registry import list_models, load_model
+from mario_fg.sensors import SENSOR_SETS, gait_cues
 
-GAIT_SENSOR_SETS = ("pose", "all")
+GAIT_SENSOR_SETS = tuple(s for s in SENSOR_SETS if gait_cues(s))
 """Sensor sets whose graph-fused / hybrid graphs get the gait cues."""
 CALIBRATION_NAME = "posenet-gait"
 FEET = (LOWER_BODY_JOINTS.index("left_foot"), LOWER_BODY_JOINTS.index("right_foot"))

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from mario_fg.sensors import SENSOR_SETS as ALL_SENSOR_SETS
+from mario_fg.sensors import network_inputs
+
 ARCHS: tuple[str, ...] = ("posenet", "tlio", "airio", "ronin", "eqnio")
-SENSOR_SETS: dict[str, tuple[str, ...]] = {
-    "base": ("imu",),
-    "pose": ("imu", "pose"),
-    "sec-imu": ("imu", "imu2"),
-    "baro": ("imu", "baro"),
-    "mag": ("imu", "mag"),
-    "all": ("imu", "imu2", "baro", "mag", "pose"),
-}
+SENSOR_SETS: dict[str, tuple[str, ...]] = {s: network_inputs(s) for s in ALL_SENSOR_SETS}
+"""Each sensor set's network input streams (``mario_fg.sensors``)."""
 FUSIONS: tuple[str, ...] = ("mid", "early", "xattn")
 N_JOINTS = 9
 POSE_IN_CHANNELS = 9
