@@ -168,9 +168,13 @@ def _solve_window(
     t_cut: float | None,
     progress: bool,
     on_update: Callable[[float], None] | None,
+    start: NavState | None = None,
 ) -> _WindowResult:
     """One window: keyframes from the start (or ``handover``) on; poses up to the last keyframe at or before ``t_cut``."""
-    start = initial_state(rec) if handover is None else handover.start
+    if handover is not None:
+        start = handover.start
+    elif start is None:
+        start = initial_state(rec)
     cg = build_graph(rec, start, config)
     n = len(cg.kf_t)
     values = initial_values(rec, cg, start) if handover is None else handover.values
@@ -243,6 +247,7 @@ def solve_incremental(
     progress: bool = False,
     on_update: Callable[[float], None] | None = None,
     window_s: float = WINDOW_S,
+    start: NavState | None = None,
 ) -> IncrementalResult:
     """Estimate ``rec`` keyframe by keyframe with ``smoother`` ('isam2' or 'fixed-lag').
 
@@ -251,7 +256,8 @@ def solve_incremental(
     builds and solves the graph in windows of ``window_s`` seconds (each extended by the
     lag, see the module docstring); ISAM2 keeps every state and runs as one window.
     ``on_update(t)`` is called after every update with the keyframe's time (s; benchmarks
-    sample memory and time there).
+    sample memory and time there). ``start``: the first keyframe's state (default
+    :func:`initial_state` of the first window).
     """
     if smoother not in ("isam2", "fixed-lag"):
         raise ValueError(f"smoother must be 'isam2' or 'fixed-lag', got {smoother!r}")
@@ -270,7 +276,7 @@ def solve_incremental(
         rec_w = source.window(t_a, t_b)
         if handover is not None and rec_w.imu2 is not None:
             rec_w.imu2 = shifted(rec_w.imu2, parts[0].imu2_offset_s)
-        part = _solve_window(rec_w, window_config, smoother, lag_s, handover, t_cut, progress, on_update)
+        part = _solve_window(rec_w, window_config, smoother, lag_s, handover, t_cut, progress, on_update, start)
         # the second IMU's clock offset is estimated once, on the first window
         window_config = dataclasses.replace(config, align_imu2_clock=False)
         parts.append(part)

@@ -18,7 +18,7 @@ from mario_fg.data.recording import Recording
 from mario_fg.data.resample import common_span
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.errors import InputError
-from mario_fg.estimate.strapdown import initial_state
+from mario_fg.estimate.strapdown import NavState, initial_state
 from mario_fg.geometry import heading, rot_z, wxyz_from_rotation
 from mario_fg.nets.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
 from mario_fg.nets.models import SENSOR_SETS
@@ -71,11 +71,11 @@ def integrate(
     return idx, p
 
 
-def network_trajectory(rec: Recording, model_name: str, orientation: str = "orient") -> Trajectory:
+def network_trajectory(rec: Recording, model_name: str, orientation: str = "orient", start: NavState | None = None) -> Trajectory:
     """Trajectory of ``rec`` from the shipped (or checkpointed) model ``model_name``.
 
     ``orientation``: ``orient`` (needs the magnetometer) or ``gyro``. Poses are at the
-    network's output times; positions start at the initial state's position.
+    network's output times; positions start at ``start`` (default :func:`initial_state`).
     """
     if orientation not in ("orient", "gyro"):
         raise ValueError(f"test-time orientation must be 'orient' or 'gyro', got {orientation!r}")
@@ -86,7 +86,7 @@ def network_trajectory(rec: Recording, model_name: str, orientation: str = "orie
     arch, sensors = cfg["model"]["arch"], cfg["model"]["sensors"]
     if arch == "posenet":
         raise ValueError("posenet predicts poses, not a trajectory; choose a backbone")
-    start = initial_state(rec)
+    start = initial_state(rec) if start is None else start
     st = recording_streams(rec, orientation, q0=start.q)
     t = common_span(rec)[0] + np.arange(len(st)) / RATE_HZ
     idx, p = integrate(load_model(model_name), st, arch, sensors, bool(cfg["data"]["remove_gravity"]), start.p)
