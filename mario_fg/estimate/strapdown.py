@@ -22,16 +22,31 @@ from mario_fg.errors import InputError
 from mario_fg.geometry import GRAVITY_W, quat_multiply, rotation_from_wxyz, wxyz_from_rotation
 
 STATIC_ALIGNMENT_S = 0.5
+REST_ACCEL_STD = 0.3
+"""Largest per-axis accelerometer std (m/s^2) over the alignment span that counts as at rest."""
+REST_GYRO_STD = 0.05
+"""Largest per-axis gyro std (rad/s) over the alignment span that counts as at rest."""
+TILT_SIGMA_RAD = 0.03
+"""Attitude uncertainty of static alignment: mean specific force over 0.5 s of a worn head (sway, accel bias)."""
+VELOCITY_SIGMA_AT_REST = 0.1
+VELOCITY_SIGMA_MOVING = 1.5
+"""Initial-velocity uncertainty (m/s) of static alignment: at rest (head sway) and when the start is moving."""
 
 
 @dataclass
 class NavState:
-    """Body state at time ``t`` (s): orientation q_W_B (wxyz), position (m) and velocity (m/s) in W."""
+    """Body state at time ``t`` (s): orientation q_W_B (wxyz), position (m) and velocity (m/s) in W.
+
+    ``rot_sigma`` (rad) and ``vel_sigma`` (m/s) say how well the state is known (the graph's
+    priors on the first keyframe); ``None`` for a state taken from ground truth.
+    """
 
     t: float
     q: np.ndarray
     p: np.ndarray
     v: np.ndarray
+    rot_sigma: float | None = None
+    vel_sigma: float | None = None
 
 
 def cumulative_quat_product(dq: np.ndarray) -> np.ndarray:
@@ -46,24 +61,42 @@ def cumulative_quat_product(dq: np.ndarray) -> np.ndarray:
 
 
 def initial_state(rec: Recording) -> NavState:
-    """The start state: from ground truth when present, else static alignment.
+    """The start state: from ground truth when the recording carries it, else :func:`static_alignment`.
 
-    Static alignment: roll and pitch from the mean specific force over the first
-    0.5 s (assumed at rest), heading 0, zero velocity, position at the origin.
+    The estimators read no ground truth unless asked (``mario_fg.pipeline``: the recording
+    keeps its truth only with ``init_from_truth``, the benchmark protocol).
     """
     t0 = float(rec.imu.t[0])
     gt = rec.ground_truth
-    if gt is not None:
-        if not gt.t[0] <= t0 + 1e-3 or gt.t[-1] < t0:
-            raise InputError(f"ground truth starts at {gt.t[0]:.3f} s, after the IMU ({t0:.3f} s)")
-        k = int(np.clip(np.searchsorted(gt.t, t0), 0, len(gt.t) - 1))
-        v = gt.v[k] if gt.v is not None else np.zeros(3)
-        return NavState(t=t0, q=gt.q[k], p=gt.p[k], v=v)
-    still = rec.imu.t < t0 + STATIC_ALIGNMENT_S
-    up_S = rec.imu.accel[still].mean(axis=0)
-    up_B = rec.imu.T_B_S[:3, :3] @ up_S
+    if gt is None:
+        return static_alignment(rec.imu)
+    if not gt.t[0] <= t0 + 1e-3 or gt.t[-1] < t0:
+        raise InputError(f"ground truth starts at {gt.t[0]:.3f} s, after the IMU ({t0:.3f} s)")
+    k = int(np.clip(np.searchsorted(gt.t, t0), 0, len(gt.t) - 1))
+    v = gt.v[k] if gt.v is not None else np.zeros(3)
+    return NavState(t=t0, q=gt.q[k], p=gt.p[k], v=v)
+
+
+def static_alignment(imu: ImuStream) -> NavState:
+    """The start state from the primary IMU alone (no ground truth, no other sensor).
+
+    Roll and pitch level the mean specific force over the first 0.5 s; the world's yaw is that
+    of the levelling rotation (the minimal one, so W's x-y axes follow the device's at t0);
+    position at the origin; velocity zero, with ``vel_sigma`` small when the IMU was at rest
+    over that span (per-axis std under ``REST_ACCEL_STD`` / ``REST_GYRO_STD``), large when not.
+    """
+    t0 = float(imu.t[0])
+    still = imu.t < t0 + STATIC_ALIGNMENT_S
+    still[:2] = True
+    up_S = imu.accel[still].mean(axis=0)
+    norm = float(np.linalg.norm(up_S))
+    if not np.isfinite(norm) or norm < 1.0:
+        raise InputError(f"IMU '{imu.name}': mean specific force over the first {STATIC_ALIGNMENT_S:g} s is {norm:.3g} m/s^2; cannot level the start")
+    up_B = imu.T_B_S[:3, :3] @ up_S
     r, _ = Rotation.align_vectors([[0.0, 0.0, 1.0]], [up_B / np.linalg.norm(up_B)])
-    return NavState(t=t0, q=wxyz_from_rotation(r), p=np.zeros(3), v=np.zeros(3))
+    at_rest = bool(imu.accel[still].std(axis=0).max() < REST_ACCEL_STD and imu.gyro[still].std(axis=0).max() < REST_GYRO_STD)
+    vel_sigma = VELOCITY_SIGMA_AT_REST if at_rest else VELOCITY_SIGMA_MOVING
+    return NavState(t=t0, q=wxyz_from_rotation(r), p=np.zeros(3), v=np.zeros(3), rot_sigma=TILT_SIGMA_RAD, vel_sigma=vel_sigma)
 
 
 def integrate_imu(imu: ImuStream, start: NavState) -> Trajectory:

@@ -232,8 +232,10 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
 
     pose0 = gtsam.Pose3(gtsam.Rot3(rotation_from_wxyz(start.q).as_matrix()), start.p)
     rs, ps = config.initial_pose_sigma
+    rs = rs if start.rot_sigma is None else start.rot_sigma
+    vs = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
     add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Diagonal.Sigmas(np.r_[[rs] * 3, [ps] * 3])), cg.keyframe_factors[0])
-    add(gtsam.PriorFactorVector(V(0), start.v, gtsam.noiseModel.Isotropic.Sigma(3, config.initial_velocity_sigma)), cg.keyframe_factors[0])
+    add(gtsam.PriorFactorVector(V(0), start.v, gtsam.noiseModel.Isotropic.Sigma(3, vs)), cg.keyframe_factors[0])
     bias_sigmas = np.r_[[config.initial_accel_bias_sigma] * 3, [config.initial_gyro_bias_sigma] * 3]
     bias_prior = gtsam.noiseModel.Diagonal.Sigmas(bias_sigmas)
     add(gtsam.PriorFactorConstantBias(B(0), gtsam.imuBias.ConstantBias(), bias_prior), cg.keyframe_factors[0])

@@ -39,6 +39,9 @@ class GraphConfig:
     0.1 %. The classical graph needs more: stopping at 0.1 % left +all on a 90 s walk at
     heading RMSE 3.2 deg (rotation 9.8 deg), 0.01 % reached 1.7 / 6.1 deg, 1e-7 1.6 / 5.5 deg;
     ``CLASSICAL`` holds its settings.
+    ``initial_pose_sigma`` (rad, m) / ``initial_velocity_sigma`` (m/s): priors on the first
+    keyframe for a start state from ground truth (the benchmark protocol); a start from the
+    sensors carries its own attitude and velocity sigmas (``estimate.strapdown.static_alignment``).
     ``attitude_prior`` (with the magnetometer): the orientation smoother's attitude as loose
     rotation priors (``graph.attitude``). On by default: without it the magnetometer's heading
     offset psi0, the hard iron and the gyro bias traded against each other under simulated
