@@ -15,21 +15,20 @@ from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from mario_fg.commands.estimate import GRAPH_VARIANTS, estimate
 from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.errors import InputError
-from mario_fg.graph.config import SENSOR_SETS as GRAPH_SENSOR_SETS
-from mario_fg.graph.gait import GAIT_SENSOR_SETS
-from mario_fg.nets.config import SENSOR_SETS as NET_SENSOR_SETS
-from mario_fg.nets.inference import network_trajectory
 from mario_fg.nets.registry import WEIGHTS_DIR, shipped_index
+from mario_fg.pipeline import LEARNED_GRAPHS, EstimatorSpec, estimate
+from mario_fg.sensors import auxiliary_sensors, gait_cues, network_inputs
 
 
 @dataclass(frozen=True)
 class Job:
     """One estimate: ``method`` and ``sensors`` as for ``mario-fg estimate`` with ``backbone``;
-    ``model``, if set, is a shipped ablation network run with method ``network``."""
+    ``model``, if set, is a shipped ablation network run with method ``network``. Run as
+    :meth:`spec` through :func:`mario_fg.pipeline.estimate`, with the benchmark protocol's
+    true start state."""
 
     method: str
     sensors: str
@@ -40,35 +39,32 @@ class Job:
     def key(self) -> str:
         return f"{self.method}_{self.backbone}_{self.sensors}" + (f"_{self.model}" if self.model else "")
 
+    def spec(self, keyframe_hz: float = 10.0) -> EstimatorSpec:
+        """The pipeline spec of this job (benchmark protocol: ``init_from_truth``)."""
+        return EstimatorSpec(self.method, self.sensors, self.backbone, self.model, keyframe_hz=keyframe_hz, init_from_truth=True)
+
     def network(self) -> str:
         """The shipped network this job runs."""
-        if self.model:
-            return self.model
-        sees = self.method == "network" or GRAPH_VARIANTS[self.method][0]
-        return f"{self.backbone}-{self.sensors if sees else 'base'}"
+        return self.spec().network_name()
 
 
 def canonical_job(method: str, backbone: str, sensors: str) -> Job:
     """The job that computes Table 1's cell (``method``, ``backbone``, ``sensors``)."""
     if method == "network":
         return Job("network", sensors, backbone)
-    sees, gets = GRAPH_VARIANTS[method]
+    sees, gets = LEARNED_GRAPHS[method]
     net = sensors if sees else "base"
-    graph_adds = gets and (sensors in GRAPH_SENSOR_SETS and sensors != "base" or sensors in GAIT_SENSOR_SETS)
+    graph_adds = gets and (bool(auxiliary_sensors(sensors)) or gait_cues(sensors))
     if net == "base":
         return Job("graph-fused", sensors if graph_adds else "base", backbone)
     return Job("hybrid" if graph_adds else "network-fused", sensors, backbone)
 
 
 def run_job(job: Job, rec: Recording, keyframe_hz: float) -> Trajectory:
-    """The job's trajectory of ``rec``: :func:`estimate`, or an ablation network integrated as ``network`` does."""
-    if not job.model:
-        return estimate(rec, job.method, job.sensors, keyframe_hz, backbone=job.backbone)
-    if job.method != "network":
-        raise InputError(f"ablation model '{job.model}' runs with method 'network' only, not {job.method}")
-    if job.model not in shipped_index():
+    """The job's trajectory of ``rec`` (:func:`mario_fg.pipeline.estimate` of :meth:`Job.spec`)."""
+    if job.model and job.model not in shipped_index():
         raise InputError(f"no shipped model '{job.model}'")
-    return network_trajectory(rec, job.model, "orient" if rec.mag is not None else "gyro")
+    return estimate(rec, job.spec(keyframe_hz)).trajectory
 
 
 @lru_cache(maxsize=None)
@@ -81,8 +77,8 @@ def weights_used(job: Job) -> dict[str, dict]:
     for the graph variants the ``calibration.json`` entries that scale the learned factors."""
     index = shipped_index()
     net = job.network()
-    gait = job.method in ("graph-fused", "hybrid") and job.sensors in GAIT_SENSOR_SETS
-    names = [net] + (["posenet"] if gait or net in index and "pose" in NET_SENSOR_SETS[index[net]["sensors"]] else [])
+    gait = job.spec().graph_gets_sensors() and gait_cues(job.sensors)
+    names = [net] + (["posenet"] if gait or net in index and "pose" in network_inputs(index[net]["sensors"]) else [])
     out: dict[str, dict] = {n: {"file": index[n]["file"], "sha1": _file_sha1(index[n]["file"])} if n in index else {"file": None} for n in names}
     if job.method != "network":
         cal = WEIGHTS_DIR / "calibration.json"
@@ -97,9 +93,7 @@ def weights_used(job: Job) -> dict[str, dict]:
 def code_version() -> str:
     """Hash of the estimator source (factors/ and every mario_fg module but the ablation and the CLI)."""
     root = Path(__file__).resolve().parent.parent
-    files = sorted(root.parent.glob("factors/*.py")) + sorted(
-        f for f in root.rglob("*.py") if f.parent.name not in ("ablate", "commands") or f.name == "estimate.py"
-    )
+    files = sorted(root.parent.glob("factors/*.py")) + sorted(f for f in root.rglob("*.py") if f.parent.name not in ("ablate", "commands"))
     h = hashlib.sha1()
     for f in files:
         h.update(f.read_bytes())

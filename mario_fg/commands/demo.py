@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from mario_fg.atomic import atomic_path, write_text_atomic
-from mario_fg.commands.estimate import estimate
 from mario_fg.data.h5format import save_recording
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, write_tum
 from mario_fg.errors import InputError
 from mario_fg.eval.metrics import Evaluation, evaluate_trajectories
+from mario_fg.pipeline import EstimatorSpec, estimate
 
 DEMO_RUNS: tuple[tuple[str, str, str, str], ...] = (
     ("strapdown", "strapdown", "base", ""),
@@ -37,7 +37,8 @@ DEMO_RUNS: tuple[tuple[str, str, str, str], ...] = (
     ("graph-fused TLIO +all", "graph-fused", "all", "tlio"),
 )
 """(label, method, sensor set, backbone) of every estimator the demo runs; networks use the
-shipped weights with attitude from the orientation smoother."""
+shipped weights, attitude from the orientation smoother when the set reads the magnetometer,
+else from the gyro."""
 
 
 def metrics_table(rows: dict[str, Evaluation]) -> str:
@@ -96,17 +97,23 @@ def run(args: argparse.Namespace) -> int:
     gt = ground_truth_trajectory(rec.ground_truth)
     rows: dict[str, Evaluation] = {}
     estimates: dict[str, Trajectory] = {}
+    align = "none" if args.init_from_truth else "yaw"
     for label, method, sensors, backbone in DEMO_RUNS:
         t1 = time.perf_counter()
-        traj = estimate(rec, method, sensors, backbone=backbone or "tlio")
-        rows[label] = evaluate_trajectories(traj, gt)
+        spec = EstimatorSpec(method, sensors, backbone or "tlio", init_from_truth=args.init_from_truth)
+        traj = estimate(rec, spec).trajectory
+        rows[label] = evaluate_trajectories(traj, gt, align=align)
         estimates[label] = traj
         write_tum(out / f"{label.replace(' ', '_').replace('+', '')}.tum", traj)
         print(f"  {label:<18} {time.perf_counter() - t1:6.1f} s")
-    print()
+    start = "the true initial state, no alignment (benchmark protocol)" if args.init_from_truth else (
+        "the primary IMU (no ground truth read); scored after yaw + translation alignment (--init-from-truth: benchmark protocol)"
+    )
+    print(f"\nstart state from {start}")
     print(metrics_table(rows))
     payload = {label: ev.to_json() for label, ev in rows.items()}
-    payload["_source"] = {"command": "mario-fg demo", "scenario": args.scenario, "duration_s": args.duration, "seed": args.seed}
+    payload["_source"] = {"command": "mario-fg demo" + (" --init-from-truth" if args.init_from_truth else ""), "scenario": args.scenario,
+                          "duration_s": args.duration, "seed": args.seed, "alignment": align}
     write_text_atomic(out / "metrics.json", json.dumps(payload, indent=2) + "\n")
     if not args.no_plot:
         plot_trajectories(out / "trajectories.png", gt, estimates)
@@ -121,4 +128,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="simulation seed (default: 0)")
     p.add_argument("--scenario", default="walk", help="simulated scenario (default: walk)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
+    p.add_argument("--init-from-truth", action="store_true",
+                   help="benchmark protocol: every estimator starts from the true initial state and is scored without alignment")
     p.set_defaults(func=run)

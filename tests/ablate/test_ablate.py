@@ -17,11 +17,11 @@ from mario_fg.ablate.jobs import Job, canonical_job
 from mario_fg.ablate.runner import grid_cells
 from mario_fg.ablate.sequences import Sequence, crop_recording, split_sequences
 from mario_fg.ablate.task import Task, run_task
-from mario_fg.commands.estimate import estimate
 from mario_fg.data.h5format import save_recording
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.errors import InputError
 from mario_fg.eval import evaluate_trajectories
+from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sim import default_recording
 
 REPO = Path(__file__).resolve().parents[2]
@@ -48,7 +48,7 @@ def test_table_equals_evaluate_trajectories(bench, tmp_path):
     record = run_ablation(cfg, "test", figures=False)
     agg = record["cells"]["table1"]["network"]["tlio"]["base"]["aggregate"]
     rec = Sequence("walk3", str(bench / "test" / "walk3.h5"), 12.0).load()
-    ref = evaluate_trajectories(estimate(rec, "network", "base", backbone="tlio"), ground_truth_trajectory(rec.ground_truth)).metrics
+    ref = evaluate_trajectories(estimate(rec, EstimatorSpec("network", "base", "tlio", init_from_truth=True)).trajectory, ground_truth_trajectory(rec.ground_truth)).metrics
     for key in ("ate", "ate_h", "ate_v", "rte_1s", "rte_5s", "drift_pct"):
         assert agg[key]["mean"] == pytest.approx(ref[key], rel=1e-9)
         assert agg[key]["std"] == 0.0 and agg[key]["n"] == 1

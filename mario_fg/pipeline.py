@@ -1,0 +1,271 @@
+"""The estimator pipeline: one recording and one :class:`EstimatorSpec` in, an :class:`Estimate` out.
+
+Every caller goes through :func:`estimate`: the ``mario-fg estimate`` and ``demo`` commands,
+``mario-fg ablate`` (a grid cell's job is a spec), the benchmark scripts and library users.
+
+What a run reads (docs/architecture.md):
+
+* sensors: exactly the streams its sensor set names (``mario_fg.sensors``). The pipeline
+  works on a view of the recording without the others, so Base reads the primary IMU only,
+  everywhere in the chain: network inputs, attitude, graph factors, gait cues.
+* ground truth: none by default; the start state comes from the primary IMU
+  (``estimate.strapdown.static_alignment``: levelled, origin, zero velocity with an honest
+  sigma). ``init_from_truth`` is the benchmark protocol (the official code's): the start state
+  is the true one; the truth is then dropped before anything else runs.
+* attitude of the networks' inputs: the IMU + magnetometer orientation smoother when the set
+  reads the magnetometer, else gyro integration from the start attitude.
+
+Methods: ``strapdown``; ``classical`` (IMU preintegration + the set's analytic factors);
+``network`` (the shipped ``{backbone}-{sensors}`` network integrated, the paper's way);
+``network-fused`` (that network's learned factors + IMU preintegration); ``graph-fused`` (the
+IMU-only ``{backbone}-base`` network's factors + the set's analytic factors + PoseNet gait
+cues with the pose prior); ``hybrid`` (the fused network + analytic factors + gait cues).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from mario_fg.data.recording import Recording
+from mario_fg.data.trajectory import Trajectory
+from mario_fg.errors import InputError
+from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
+from mario_fg.graph.config import CLASSICAL, GraphConfig
+from mario_fg.graph.config import SENSOR_SETS as ANALYTIC_SENSOR_SETS
+from mario_fg.sensors import READS, SENSOR_SETS, auxiliary_sensors, gait_cues
+
+METHODS: tuple[str, ...] = ("strapdown", "classical", "network", "network-fused", "graph-fused", "hybrid")
+LEARNED_GRAPHS: dict[str, tuple[bool, bool]] = {
+    "network-fused": (True, False),
+    "graph-fused": (False, True),
+    "hybrid": (True, True),
+}
+"""Learned graph methods: (the network sees the sensor set, the graph gets its analytic factors and gait cues)."""
+BACKBONES: tuple[str, ...] = ("tlio", "airio", "ronin", "eqnio")
+SMOOTHERS: tuple[str, ...] = ("batch", "isam2", "fixed-lag")
+STRAPDOWN_OUTPUT_HZ = 200.0
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """What to run on a recording.
+
+    ``method``: one of :data:`METHODS`; ``sensors``: a sensor set (``mario_fg.sensors``);
+    ``backbone``: the network of the learned methods; ``model``: a shipped network to run
+    instead of the one ``network_name`` selects (ablation models, ``network`` only);
+    ``smoother`` (classical): batch, isam2 or fixed-lag with window ``lag_s`` (s);
+    ``keyframe_hz``: graph keyframe rate; ``imu_rate`` (batch graphs): a pose at every
+    primary-IMU sample; ``init_from_truth``: the benchmark protocol's true start state;
+    ``graph``: base graph settings (``keyframe_hz`` and ``sensors`` override it; default
+    ``CLASSICAL`` for the classical graph, ``GraphConfig()`` for the learned ones);
+    ``covariances`` (batch graphs): marginal covariances of the keyframe poses and velocities.
+    """
+
+    method: str = "classical"
+    sensors: str = "all"
+    backbone: str = "tlio"
+    model: str = ""
+    smoother: str = "batch"
+    lag_s: float = 5.0
+    keyframe_hz: float = 10.0
+    imu_rate: bool = False
+    init_from_truth: bool = False
+    graph: GraphConfig | None = None
+    covariances: bool = False
+
+    def check(self) -> None:
+        """:class:`InputError` naming the option when the spec is not a runnable combination."""
+        if self.method not in METHODS:
+            raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        if self.sensors not in READS:
+            raise InputError(f"unknown sensor set {self.sensors!r}; choose one of {', '.join(SENSOR_SETS)}")
+        if self.backbone not in BACKBONES:
+            raise InputError(f"unknown backbone {self.backbone!r}; choose one of {', '.join(BACKBONES)}")
+        if self.smoother not in SMOOTHERS:
+            raise InputError(f"unknown smoother {self.smoother!r}; choose one of {', '.join(SMOOTHERS)}")
+        if not (np.isfinite(self.keyframe_hz) and self.keyframe_hz > 0):
+            raise InputError(f"keyframe rate {self.keyframe_hz!r} Hz must be a finite number > 0")
+        if not (np.isfinite(self.lag_s) and self.lag_s > 0):
+            raise InputError(f"fixed-lag window {self.lag_s!r} s must be a finite number > 0")
+        if self.method == "classical" and self.sensors not in ANALYTIC_SENSOR_SETS:
+            raise InputError(f"sensor set '{self.sensors}' has no analytic factors: the pose prior needs a network method")
+        if self.smoother != "batch" and self.method != "classical":
+            raise InputError(f"smoother '{self.smoother}' is for the classical graph; {self.method} runs the batch graph")
+        if (self.imu_rate or self.covariances) and (self.method in ("strapdown", "network") or self.smoother != "batch"):
+            what = "IMU-rate output" if self.imu_rate else "covariances"
+            raise InputError(f"{what} is for the batch graph methods (classical, network-fused, graph-fused, hybrid), not {self.method}")
+        if self.model and self.method != "network":
+            raise InputError(f"model '{self.model}' runs with method 'network' only, not {self.method}")
+
+    def network_name(self) -> str | None:
+        """The shipped network this spec runs (None for strapdown and classical)."""
+        if self.model:
+            return self.model
+        if self.method in ("strapdown", "classical"):
+            return None
+        sees = self.method == "network" or LEARNED_GRAPHS[self.method][0]
+        return f"{self.backbone}-{self.sensors if sees else 'base'}"
+
+    def graph_gets_sensors(self) -> bool:
+        """Whether the graph holds the sensor set's analytic factors (classical, graph-fused, hybrid)."""
+        return self.method == "classical" or self.method in LEARNED_GRAPHS and LEARNED_GRAPHS[self.method][1]
+
+    def reads(self) -> frozenset[str]:
+        """The recording streams this spec reads (``imu``, ``imu2``, ``baro``, ``mag``)."""
+        if self.method == "strapdown":
+            return frozenset({"imu"})
+        return frozenset({"imu"}) | auxiliary_sensors(self.sensors)
+
+
+@dataclass
+class Estimate:
+    """The result of one run: ``trajectory`` (body poses in W; keyframes, network output times, or
+    every primary-IMU sample), the ``start`` state it began from, the graph ``solution`` (biases,
+    scalar states, covariances when asked; None without a batch graph), the fault protections'
+    ``detections`` (counts by name) and wall-clock ``timings`` per stage (s)."""
+
+    trajectory: Trajectory
+    spec: EstimatorSpec
+    start: NavState
+    solution: object | None = None
+    detections: dict[str, int] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def sensor_view(rec: Recording, spec: EstimatorSpec) -> Recording:
+    """``rec`` with only the streams ``spec`` reads, and no ground truth (arrays are shared, not copied)."""
+    reads = spec.reads()
+    return replace(
+        rec,
+        imu2=rec.imu2 if "imu2" in reads else None,
+        baro=rec.baro if "baro" in reads else None,
+        mag=rec.mag if "mag" in reads else None,
+        ground_truth=None,
+    )
+
+
+def _check_recording(rec: Recording, spec: EstimatorSpec) -> None:
+    """InputError when ``rec`` is too short for the method; a warning for streams the set names but the recording lacks."""
+    n = len(rec.imu.t)
+    if n < 2:
+        raise InputError(f"recording has {n} primary IMU sample(s); {spec.method} needs at least 2")
+    if spec.method != "strapdown" and rec.duration < 1.0 / spec.keyframe_hz:
+        raise InputError(
+            f"recording lasts {rec.duration:.3f} s, shorter than one keyframe interval at --keyframe-hz {spec.keyframe_hz:g} "
+            f"({1.0 / spec.keyframe_hz:.3f} s); raise --keyframe-hz or give a longer recording"
+        )
+    if spec.network_name() is not None:
+        from mario_fg.nets.features import RATE_HZ
+        from mario_fg.nets.inference import WINDOW
+
+        window_s = WINDOW[spec.backbone] / RATE_HZ
+        if rec.duration <= window_s:
+            raise InputError(f"recording lasts {rec.duration:.3f} s, too short for {spec.method}: {spec.backbone} needs more than {window_s:g} s (one window)")
+    missing = sorted(s for s in spec.reads() if getattr(rec, s) is None)
+    if missing:
+        warnings.warn(f"recording has no {', '.join(missing)} stream: sensor set '{spec.sensors}' runs without it", stacklevel=3)
+
+
+def _shipped(name: str, spec: EstimatorSpec) -> str:
+    """``name`` if it is a shipped model, else InputError naming the shipped ones of the backbone."""
+    from mario_fg.nets.registry import list_models
+
+    if name not in list_models():
+        shipped = ", ".join(m for m in list_models() if m.startswith(spec.backbone))
+        raise InputError(f"no shipped model '{name}' for {spec.method} (shipped for {spec.backbone}: {shipped})")
+    return name
+
+
+def attitude_source(rec: Recording) -> str:
+    """The networks' test-time attitude: the orientation smoother with a magnetometer in the view, else the gyro."""
+    return "orient" if rec.mag is not None else "gyro"
+
+
+def estimate(recording: Recording, spec: EstimatorSpec, progress: bool = False) -> Estimate:
+    """Run ``spec`` on ``recording`` (see the module docstring for what it reads); ``progress`` shows bars."""
+    spec.check()
+    _check_recording(recording, spec)
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    start = initial_state(recording if spec.init_from_truth else replace(recording, ground_truth=None))
+    rec = sensor_view(recording, spec)
+    timings["start"] = time.perf_counter() - t0
+    if spec.method == "strapdown":
+        t0 = time.perf_counter()
+        traj = integrate_imu(rec.imu, start)
+        timings["strapdown"] = time.perf_counter() - t0
+        return Estimate(_decimate(traj, STRAPDOWN_OUTPUT_HZ), spec, start, timings=timings)
+    if spec.method == "network":
+        from mario_fg.nets.inference import network_trajectory
+
+        t0 = time.perf_counter()
+        traj = network_trajectory(rec, _shipped(spec.network_name(), spec), attitude_source(rec), start)
+        timings["network"] = time.perf_counter() - t0
+        return Estimate(traj, spec, start, timings=timings)
+    if spec.method == "classical" and spec.smoother != "batch":
+        from mario_fg.graph.incremental import solve_incremental
+
+        t0 = time.perf_counter()
+        result = solve_incremental(rec, _graph_config(spec), spec.smoother, spec.lag_s, progress=progress, start=start)
+        timings["smoother"] = time.perf_counter() - t0
+        return Estimate(result.trajectory, spec, start, timings=timings)
+    return _batch_graph(rec, spec, start, progress, timings)
+
+
+def _graph_config(spec: EstimatorSpec) -> GraphConfig:
+    """The spec's graph settings: its base config, keyframe rate and analytic sensors."""
+    base = spec.graph or (CLASSICAL if spec.method == "classical" else GraphConfig())
+    analytic = spec.sensors if spec.graph_gets_sensors() else "base"
+    return replace(base, keyframe_hz=spec.keyframe_hz, sensors=auxiliary_sensors(analytic))
+
+
+def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress: bool, timings: dict[str, float]) -> Estimate:
+    """The classical or a learned batch graph: assemble, solve, and read the trajectory out."""
+    from mario_fg.graph.builder import build_graph
+    from mario_fg.graph.smoother import imu_rate_trajectory, solve_graph
+
+    config = _graph_config(spec)
+    attitude = None
+    streams = None
+    if spec.method in LEARNED_GRAPHS:
+        from mario_fg.nets.features import recording_streams
+
+        t0 = time.perf_counter()
+        streams = recording_streams(rec, attitude_source(rec), q0=start.q)
+        attitude = streams.R if rec.mag is not None else None
+        timings["streams"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cg = build_graph(rec, start, config, attitude)
+    timings["graph"] = time.perf_counter() - t0
+    if streams is not None:
+        from mario_fg.graph.learned import add_learned_factors
+
+        t0 = time.perf_counter()
+        add_learned_factors(cg, rec, start, _shipped(spec.network_name(), spec), spec.keyframe_hz, streams)
+        timings["learned"] = time.perf_counter() - t0
+        if spec.graph_gets_sensors() and gait_cues(spec.sensors):
+            from mario_fg.graph.gait import add_gait_factors
+
+            t0 = time.perf_counter()
+            add_gait_factors(cg, rec, streams)
+            timings["gait"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    solution = solve_graph(rec, cg, start, config, progress, spec.covariances)
+    timings["solve"] = time.perf_counter() - t0
+    traj = solution.trajectory
+    if spec.imu_rate:
+        t0 = time.perf_counter()
+        traj = imu_rate_trajectory(rec, solution)
+        timings["imu_rate"] = time.perf_counter() - t0
+    return Estimate(traj, spec, start, solution, dict(cg.detections), timings)
+
+
+def _decimate(traj: Trajectory, rate_hz: float) -> Trajectory:
+    """Every k-th pose so that the output rate is about ``rate_hz`` (the last pose is kept)."""
+    step = max(int(round(1.0 / (rate_hz * float(np.median(np.diff(traj.t)))))), 1)
+    idx = np.unique(np.append(np.arange(0, len(traj), step), len(traj) - 1))
+    return Trajectory(t=traj.t[idx], p=traj.p[idx], q=traj.q[idx], v=None if traj.v is None else traj.v[idx])
