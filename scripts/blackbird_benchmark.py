@@ -37,7 +37,6 @@ from scipy.spatial.transform import Rotation
 
 import factors
 from mario_fg.atomic import write_text_atomic
-from mario_fg.commands.estimate import estimate
 from mario_fg.data.blackbird import load_blackbird
 from mario_fg.data.recording import Recording
 from mario_fg.data.resample import common_span
@@ -54,6 +53,7 @@ from mario_fg.nets.inference import integrate, network_trajectory
 from mario_fg.nets.models import ModelConfig
 from mario_fg.nets.registry import load_checkpoint, load_model
 from mario_fg.paths import data_root
+from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.train.config import DataConfig, TrainConfig, default_cache_dir
 from mario_fg.train.loop import run_training
 
@@ -182,8 +182,8 @@ def evaluate(model: str, sel: dict) -> dict:
     s_u, s_c = sel["uncalibrated"]["imu_noise_scale"], sel["calibrated"]["imu_noise_scale"]
     graph, n_factors = learned_graph(rec, model, s_u)
     runs = {
-        "strapdown": estimate(rec, "strapdown"),
-        "IMU-only graph": estimate(rec, "classical", "base", KEYFRAME_HZ),
+        "strapdown": estimate(rec, EstimatorSpec("strapdown", "base", init_from_truth=True)).trajectory,
+        "IMU-only graph": estimate(rec, EstimatorSpec("classical", "base", keyframe_hz=KEYFRAME_HZ, init_from_truth=True)).trajectory,
         "graph + learned displacements (default IMU noise)": learned_graph(rec, model)[0],
         f"graph + learned displacements (IMU noise x{s_u:g}, selected)": graph,
         f"graph + NEES-calibrated displacements (IMU noise x{s_c:g}, selected)": learned_graph(rec, model, s_c, Calibration(nees_scale=sel["nees_scale"]))[0],

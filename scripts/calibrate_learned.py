@@ -40,7 +40,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from train_shipped import DATA
 
 from mario_fg.atomic import write_report, write_text_atomic
-from mario_fg.commands.estimate import estimate
 from mario_fg.data.h5format import load_recording
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.estimate.strapdown import initial_state
@@ -66,6 +65,7 @@ from mario_fg.graph.learned import (
 from mario_fg.graph.smoother import solve_graph
 from mario_fg.nets.features import RATE_HZ
 from mario_fg.nets.registry import list_models
+from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sim import SimConfig, simulate_recording
 from mario_fg.train.dataset import benchmark_root, cached_streams, split_files
 
@@ -185,7 +185,7 @@ def compare(seconds: float, n: int) -> list[dict]:
         for backbone in WINDOW:
             for sensors in ("base", "pose", "all"):
                 t0 = time.perf_counter()
-                traj = estimate(rec, "graph-fused", sensors, KEYFRAME_HZ, backbone=backbone)
+                traj = estimate(rec, EstimatorSpec("graph-fused", sensors, backbone, keyframe_hz=KEYFRAME_HZ, init_from_truth=True)).trajectory
                 m = evaluate_trajectories(traj, gt).metrics
                 rows.append({"recording": f"{scenario}-seed{seed}-subj{subject}", "backbone": backbone, "sensors": sensors,
                              "ate": float(m["ate"]), "seconds": time.perf_counter() - t0})

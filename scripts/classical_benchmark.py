@@ -19,12 +19,12 @@ from dataclasses import replace
 import numpy as np
 
 from mario_fg.atomic import write_text_atomic
-from mario_fg.commands.estimate import estimate
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.eval.association import associate
 from mario_fg.eval.metrics import heading_rmse_deg
 from mario_fg.graph.config import CLASSICAL
+from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sim import SimConfig, simulate_recording
 
 ESTIMATORS = (
@@ -43,7 +43,7 @@ def _run(job: tuple[str, str, bool, str, float, int]) -> dict:
     method, sensors, ahrs, scenario, duration, seed = job
     rec = simulate_recording(SimConfig(scenario=scenario, duration=duration, seed=seed))
     t0 = time.perf_counter()
-    traj = estimate(rec, method, sensors, graph_config=replace(CLASSICAL, attitude_prior=ahrs))
+    traj = estimate(rec, EstimatorSpec(method, sensors, graph=replace(CLASSICAL, attitude_prior=ahrs), init_from_truth=True)).trajectory
     wall = time.perf_counter() - t0
     gt = ground_truth_trajectory(rec.ground_truth)
     m = evaluate_trajectories(traj, gt).metrics

@@ -4,11 +4,9 @@
 
 Default recording: the first 60 s of the first test recording of the shipped weights'
 simulated benchmark (a test subject, benchmark seed 0), loaded from disk by every variant. Each learned graph
-variant runs the stages of ``mario-fg estimate`` one by one (attitude + network streams, graph
-build = IMU preintegration + analytic factors, network inference + learned factors, PoseNet
-gait cues, solve), timed in wall and CPU seconds (CPU: all threads of this process, i.e. what
-idle cores would need); the target's trajectory is checked against ``estimate()`` itself
-(``matches_estimate``), so the stages are the command's.
+variant runs through ``mario_fg.pipeline.estimate`` (what ``mario-fg estimate`` runs; benchmark
+protocol), timed in wall and CPU seconds (CPU: all threads of this process, i.e. what idle cores
+would need); the pipeline's own stage timings (wall) are recorded beside them.
 Speed = seconds of recording per second. The target (issue 6): graph-fused TLIO +All >= 50x
 real time on 2 CPU cores. One warm-up run on a 5 s crop first keeps imports and model loading
 out of the timings. Torch runs on 1 thread.
@@ -23,23 +21,15 @@ import sys
 import time
 from contextlib import contextmanager
 
-import numpy as np
 import torch
 
 from mario_fg.ablate.config import BENCHMARK
 from mario_fg.ablate.sequences import crop_recording, split_sequences
 from mario_fg.atomic import write_text_atomic
-from mario_fg.commands.estimate import GRAPH_VARIANTS, estimate
 from mario_fg.data.load import load_any
 from mario_fg.data.trajectory import ground_truth_trajectory
-from mario_fg.estimate.strapdown import initial_state
 from mario_fg.eval import evaluate_trajectories
-from mario_fg.graph.builder import build_graph
-from mario_fg.graph.config import SENSOR_SETS, GraphConfig
-from mario_fg.graph.gait import GAIT_SENSOR_SETS, add_gait_factors
-from mario_fg.graph.learned import add_learned_factors, network_streams
-from mario_fg.graph.smoother import solve_graph
-from mario_fg.nets.inference import network_trajectory
+from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.train.dataset import benchmark_root
 
 VARIANTS: tuple[tuple[str, str, str], ...] = (
@@ -71,44 +61,28 @@ class Stages:
 
 
 def run_variant(path: str, duration: float, method: str, backbone: str, sensors: str) -> tuple[dict, object, object]:
-    """Stage timings, the estimate and the loaded recording of one variant."""
+    """Stage timings, the estimate and the loaded recording of one variant (:func:`mario_fg.pipeline.estimate`,
+    benchmark protocol; its stage timings are wall-clock, the total's CPU time is measured here)."""
     stage = Stages()
     with stage("load recording"):
         rec = load_any(path)
         rec = crop_recording(rec, rec.imu.t[0] + duration) if duration > 0 else rec
-    if method == "network":
-        with stage("network (attitude, streams, inference, integration)"):
-            traj = network_trajectory(rec, f"{backbone}-{sensors}", "orient" if rec.mag is not None else "gyro")
-    else:
-        sees, gets = GRAPH_VARIANTS[method]
-        config = GraphConfig(keyframe_hz=KEYFRAME_HZ, sensors=SENSOR_SETS[sensors if gets and sensors in SENSOR_SETS else "base"])
-        with stage("graph build (IMU preintegration + analytic factors)"):
-            start = initial_state(rec)
-            cg = build_graph(rec, start, config)
-        with stage("attitude + network streams"):
-            st = network_streams(rec, start)
-        with stage("network inference + learned factors"):
-            add_learned_factors(cg, rec, start, f"{backbone}-{sensors if sees else 'base'}", KEYFRAME_HZ, st)
-        if gets and sensors in GAIT_SENSOR_SETS:
-            with stage("PoseNet gait cues"):
-                add_gait_factors(cg, rec, st)
-        with stage("solve"):
-            traj = solve_graph(rec, cg, start, config).trajectory
+    with stage("estimate"):
+        result = estimate(rec, EstimatorSpec(method, sensors, backbone, keyframe_hz=KEYFRAME_HZ, init_from_truth=True))
     with stage("metrics"):
-        ev = evaluate_trajectories(traj, ground_truth_trajectory(rec.ground_truth))
+        ev = evaluate_trajectories(result.trajectory, ground_truth_trajectory(rec.ground_truth))
     total = {k: sum(s[k] for s in stage.times.values()) for k in ("wall_s", "cpu_s")}
     return {
-        "method": method, "backbone": backbone, "sensors": sensors, "stages": stage.times, "total": total,
-        "x_real_time_wall": rec.duration / total["wall_s"], "x_real_time_cpu": rec.duration / total["cpu_s"],
+        "method": method, "backbone": backbone, "sensors": sensors, "stages": stage.times, "pipeline_stages_wall_s": result.timings,
+        "total": total, "x_real_time_wall": rec.duration / total["wall_s"], "x_real_time_cpu": rec.duration / total["cpu_s"],
         "ate_m": ev.metrics["ate"],
-    }, traj, rec
+    }, result.trajectory, rec
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--recording", default="", help="recording file (default: the first simulated test recording)")
     ap.add_argument("--duration", type=float, default=60.0, help="crop to the first S seconds (0 = whole; default: %(default)g)")
-    ap.add_argument("--no-check", action="store_true", help="skip the comparison of the target's trajectory with estimate()")
     ap.add_argument("--out", default="results/e2e_benchmark.json")
     a = ap.parse_args()
     torch.set_num_threads(1)
@@ -122,9 +96,6 @@ def main() -> int:
         except Exception as exc:  # noqa: BLE001 - a variant that cannot run is reported, the others go on
             runs.append({"method": method, "backbone": backbone, "sensors": sensors, "error": f"{type(exc).__name__}: {exc}"})
             continue
-        if not a.no_check and not runs:
-            ref = estimate(rec, method, sensors, KEYFRAME_HZ, backbone=backbone)
-            result["matches_estimate"] = bool(len(ref) == len(traj) and np.allclose(ref.p, traj.p, atol=1e-6))
         runs.append(result)
         print(f"{method} {backbone} {sensors}: {result['x_real_time_wall']:.1f}x wall, {result['x_real_time_cpu']:.1f}x CPU, "
               f"ATE {result['ate_m']:.2f} m", flush=True)

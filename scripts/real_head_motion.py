@@ -27,7 +27,6 @@ import numpy as np
 import torch
 
 from mario_fg.atomic import write_report
-from mario_fg.commands.estimate import estimate
 from mario_fg.data.mps import ground_truth_from_mps, read_mps_trajectory, read_online_calibration
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.resample import interp_columns
@@ -37,6 +36,7 @@ from mario_fg.errors import InputError
 from mario_fg.eval.metrics import aggregate, evaluate_trajectories
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.paths import data_root
+from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sim.config import SimConfig
 from mario_fg.sim.device import T_DEVICE_CPF
 from mario_fg.sim.virtual import trajectory_from_poses, virtual_recording
@@ -131,7 +131,7 @@ def run(seeds: list[int], folder: Path) -> dict:
                 continue
             start = time.perf_counter()
             try:
-                est: Trajectory = estimate(rec_k, method, sensors, backbone=backbone or "tlio")
+                est: Trajectory = estimate(rec_k, EstimatorSpec(method, sensors, backbone or "tlio", init_from_truth=True)).trajectory
             except InputError as exc:
                 unavailable[key] = str(exc)
                 print(f"seed {seed} {key}: n/a ({exc})", flush=True)
@@ -200,7 +200,7 @@ def report(res: dict, command: str) -> str:
         )
     lines += [
         "",
-        "Estimators (`mario_fg.commands.estimate.estimate`), start state from the ground truth, no alignment;",
+        "Estimators (`mario_fg.pipeline.estimate`, benchmark protocol `init_from_truth`), start state from the ground truth, no alignment;",
         f"mean ± std over noise seeds {res['seeds']} (same trajectory and biases, new sensor noise). RTE: mean over",
         "windows. The classical graph: 10 Hz keyframes, `CombinedImuFactor` on the primary IMU plus the factors of",
         "the sensor set (docs/factors.md). Learned rows use the shipped networks (`mario_fg/weights/`, trained on the",

@@ -2,7 +2,7 @@
 
 For each fault (``mario_fg.sim.faults``) on simulated ``walk`` recordings, the classical
 graph (+all) and graph-fused TLIO (+all: IMU-only TLIO factors + the analytic factors + gait cues)
-(``commands.estimate.estimate`` with a ``graph_config``) are run on the clean recording
+(``mario_fg.pipeline.estimate`` with a ``graph`` config) are run on the clean recording
 (default config), on the faulty one with the protection aimed at the fault off
 (``GraphConfig.without_protection(name)``) and on the faulty one with the defaults (all
 protections on). Same seed, same sensor errors: only the fault differs.
@@ -21,12 +21,12 @@ from multiprocessing import Pool
 import numpy as np
 
 from mario_fg.atomic import write_report
-from mario_fg.commands.estimate import estimate
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.estimate.strapdown import initial_state
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.graph.builder import build_graph
 from mario_fg.graph.config import PROTECTIONS, GraphConfig
+from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sim import simulate_recording
 from mario_fg.sim.config import SimConfig
 from mario_fg.sim.faults import Dropout, ImuBiasJump, MagDisturbance, PressureStep, TimeOffset, WeatherFront, fault_to_dict
@@ -73,7 +73,7 @@ def run_one(job: tuple[int, float, str, str, str]) -> dict:
     rec = simulate_recording(SimConfig(duration=duration, seed=seed, faults=faults))
     config = config_for(fault, label)
     t0 = time.perf_counter()
-    traj = estimate(rec, method, "all", config.keyframe_hz, graph_config=config)
+    traj = estimate(rec, EstimatorSpec(method, "all", keyframe_hz=config.keyframe_hz, graph=config, init_from_truth=True)).trajectory
     wall = time.perf_counter() - t0
     detections = build_graph(rec, initial_state(rec), config).detections if method == "classical" and label == "on" else {}
     m = evaluate_trajectories(traj, ground_truth_trajectory(rec.ground_truth)).metrics
