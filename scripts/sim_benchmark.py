@@ -2,6 +2,10 @@
 
     python scripts/sim_benchmark.py [--scenarios mixed walk] [--duration 1200] [--repeats 2]
         [--out results/sim_benchmark.json]
+    python scripts/sim_benchmark.py --protocol [--cache DIR] [--out results/sim_protocol.json]
+
+``--protocol`` generates the benchmark protocol (``mario_fg.sim.benchmark.PROTOCOL``) into the
+cache (``$MARIO_FG_CACHE`` or ~/.cache/mario-fg) and records its size and the CPU time it took.
 
 Each run times :func:`mario_fg.sim.simulate_recording` (subject, schedule, lower body,
 head, both IMUs at 1000/800 Hz, magnetometer 10 Hz, barometer 50 Hz, 1 kHz ground truth,
@@ -18,6 +22,38 @@ import time
 
 from mario_fg.atomic import write_text_atomic
 from mario_fg.sim import SimConfig, simulate_recording
+from mario_fg.sim.benchmark import PROTOCOL, protocol_root
+
+
+def protocol(cache: str, out: str) -> None:
+    """Generate the benchmark protocol and write its manifest summary and CPU time to ``out``."""
+    from dataclasses import asdict
+
+    from mario_fg.train.config import default_cache_dir
+
+    w0, c0 = time.perf_counter(), time.process_time()
+    root = protocol_root(cache or default_cache_dir())
+    manifest = json.loads((root / "manifest.json").read_text())
+    per_split = {}
+    for e in manifest["recordings"]:
+        d = per_split.setdefault(e["split"], {"recordings": 0, "hours": 0.0, "scenarios": {}})
+        d["recordings"] += 1
+        d["hours"] += manifest["duration_s"] / 3600.0
+        d["scenarios"][e["scenario"]] = d["scenarios"].get(e["scenario"], 0) + 1
+    report = {
+        "benchmark": "benchmark protocol generation (mario_fg.sim.benchmark.PROTOCOL)",
+        "folder": str(root),
+        "spec": asdict(PROTOCOL),
+        "subjects": {k: len(v) for k, v in manifest["subjects"].items()},
+        "per_split": per_split,
+        "wall_s": round(time.perf_counter() - w0, 1),
+        "cpu_s": round(time.process_time() - c0, 1),
+        "note": "wall/cpu 0 when the folder already existed; the first generation's figures are kept in git",
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+        "load_average_1min": os.getloadavg()[0],
+    }
+    write_text_atomic(out, json.dumps(report, indent=2) + "\n")
+    print(json.dumps(report, indent=2))
 
 
 def main() -> None:
@@ -26,8 +62,14 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=1200.0)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--out", default="results/sim_benchmark.json")
+    ap.add_argument("--out", default="")
+    ap.add_argument("--protocol", action="store_true", help="generate the benchmark protocol instead (see above)")
+    ap.add_argument("--cache", default="", help="--protocol: cache folder (default $MARIO_FG_CACHE or ~/.cache/mario-fg)")
     args = ap.parse_args()
+    if args.protocol:
+        protocol(args.cache, args.out or "results/sim_protocol.json")
+        return
+    args.out = args.out or "results/sim_benchmark.json"
     runs = []
     for scenario in args.scenarios:
         best_wall, best_cpu = float("inf"), float("inf")

@@ -119,6 +119,11 @@ class SimConfig:
     baro: BaroConfig = field(default_factory=BaroConfig)
     site: SiteConfig = field(default_factory=SiteConfig)
     faults: list[Fault] = field(default_factory=list)
+    leg_scale: float = 1.0
+    """Thigh and shank lengths times this factor (leg length independent of height; 1: Winter's proportions)."""
+    fit_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Device fit: constant offsets (deg) added to the glasses' roll, pitch and yaw angles about the head
+    (glasses sitting tilted or lower on the nose); 0: the nominal fit."""
 
     def to_dict(self) -> dict:
         """JSON-serialisable copy (for ``Recording.metadata``); faults carry their ``kind``."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -81,12 +81,16 @@ def simulate(cfg: SimConfig, progress: bool = False) -> Simulation:
     bar = tqdm(total=4, desc="simulate", unit="stage", disable=not progress)
     subject_id = cfg.seed if cfg.subject_id is None else cfg.subject_id
     subject = sample_subject(subject_id)
+    if cfg.leg_scale != 1.0:
+        subject = replace(subject, thigh=subject.thigh * cfg.leg_scale, shank=subject.shank * cfg.leg_scale)
     rng = np.random.default_rng([cfg.seed, subject_id])
     schedule = make_schedule(cfg.scenario, cfg.duration, subject, rng)
     yaw0 = float(rng.uniform(-np.pi, np.pi))
     body = simulate_lower_body(schedule, subject, cfg.kin_rate_hz, cfg.duration, yaw0)
     bar.update()
     cpf, angles = head_motion(body, subject, rng, cfg.kin_rate_hz)
+    if any(cfg.fit_rpy_deg):
+        angles = angles + np.radians(np.asarray(cfg.fit_rpy_deg, dtype=float)[::-1])
     traj = DeviceTrajectory(body.t, cpf, angles)
     bar.update()
 
