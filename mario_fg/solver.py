@@ -2,7 +2,7 @@
 
 gtsam's optimisers call Python ``CustomFactor``s from worker threads, which measured ~25x
 slower here than this loop (see docs/orientation.md); Cholesky can fail on stiff IMU models
-("Indeterminate linear system", DESIGN.md), so a failed solve is repeated with QR.
+("Indeterminate linear system", docs/graph.md), so a failed solve is repeated with QR.
 
 Damping is lambda * I on every variable's tangent (gtsam's default, non-diagonal mode), added
 as unit-noise Jacobian factors to the linearised graph. Plain Gauss-Newton with step halving
@@ -65,7 +65,11 @@ class Damping:
 
 
 def levenberg_marquardt(
-    graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_iterations: int = 30, rel_tol: float = 1e-6
+    graph: gtsam.NonlinearFactorGraph,
+    values: gtsam.Values,
+    max_iterations: int = 30,
+    rel_tol: float = 1e-6,
+    stats: dict | None = None,
 ) -> gtsam.Values:
     """Minimise ``graph`` from ``values`` with Nielsen's damping update.
 
@@ -74,14 +78,18 @@ def levenberg_marquardt(
     plain 10x up / 10x down oscillated between accepted and rejected steps on IMU graphs.
     Stops when the linearised model predicts a decrease below ``rel_tol`` of the error, when
     an accepted step lowers the error by less than that, when lambda exceeds ``LAMBDA_MAX``,
-    or after ``max_iterations`` linearisations.
+    or after ``max_iterations`` linearisations. ``stats``, if given, receives ``iterations``
+    (linearisations) and ``stop`` (``tolerance``, ``lambda`` or ``max_iterations``).
     """
+    stats = {} if stats is None else stats
     ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
     err = graph.error(values)
     lam, nu = LAMBDA_INITIAL, 2.0
     zero = values.zeroVectors()
     damping = Damping(values)
-    for _ in range(max_iterations):
+    stats.update(iterations=0, stop="max_iterations")
+    for it in range(max_iterations):
+        stats["iterations"] = it + 1
         lin = graph.linearize(values)
         model_err = lin.error(zero)
         while True:
@@ -89,6 +97,7 @@ def levenberg_marquardt(
             predicted = model_err - lin.error(delta)
             tol = rel_tol * max(err, 1e-12)
             if predicted <= tol:
+                stats["stop"] = "tolerance"
                 return values
             trial = values.retract(delta)
             trial_err = graph.error(trial)
@@ -98,8 +107,10 @@ def levenberg_marquardt(
                 break
             lam, nu = lam * nu, nu * 2.0
             if lam > LAMBDA_MAX:
+                stats["stop"] = "lambda"
                 return values
         values, decrease, err = trial, err - trial_err, trial_err
         if decrease <= tol:
+            stats["stop"] = "tolerance"
             break
     return values

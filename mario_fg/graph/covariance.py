@@ -1,7 +1,7 @@
 """Marginal covariances of graph states at the solution, by QR elimination.
 
 gtsam's ``Marginals`` factorises with Cholesky, which raised "Indeterminate linear system" on
-the stiff IMU graphs here (DESIGN.md); eliminating the linearised graph with QR into a Bayes
+the stiff IMU graphs here (docs/graph.md); eliminating the linearised graph with QR into a Bayes
 tree and asking it for each variable's marginal works on the same graphs. Covariances are in
 each variable's tangent space at the estimate (gtsam's right perturbation): for a pose,
 [rotation (rad), translation (m)] with T_true = T_est Exp(xi); for a velocity, m/s in W.

@@ -2,7 +2,7 @@
 
 Both add one keyframe per update (its IMU factors, aux factors and the IMU-predicted
 state) and use QR factorisation: Cholesky failed on stiff IMU models ("Indeterminate
-linear system", DESIGN.md). ``isam2`` keeps every state and returns the smoothed
+linear system", docs/graph.md). ``isam2`` keeps every state and returns the smoothed
 trajectory at the end. ``fixed-lag`` (``gtsam.IncrementalFixedLagSmoother``) marginalises
 states older than ``lag_s``; each keyframe's pose is the estimate of the last update in
 which it was still inside the lag. Shared states (magnetic north psi0, hard iron) get their

@@ -1,7 +1,7 @@
 """Batch smoothing of the classical graph: chunk-wise initialisation, then one global solve.
 
 Initialising a whole recording by dead reckoning puts the optimiser far from the
-optimum (DESIGN.md: it converges to wrong minima). Instead the keyframes are initialised
+optimum (from pure dead reckoning the batch solve converged to wrong minima). Instead the keyframes are initialised
 chunk by chunk (``chunk_s``): each chunk is predicted by IMU preintegration from the end of
 the previous one, then solved with the previous chunk's end state held by tight priors.
 The final Levenberg-Marquardt pass over all factors (``mario_fg.solver``) starts from these values.
@@ -9,7 +9,8 @@ The final Levenberg-Marquardt pass over all factors (``mario_fg.solver``) starts
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
@@ -48,6 +49,9 @@ class GraphSolution:
     final_error: float
     pose_cov: np.ndarray | None = None
     velocity_cov: np.ndarray | None = None
+    solver: dict = field(default_factory=dict)
+    """The global solve's Levenberg-Marquardt ``iterations`` and ``stop`` reason, and the most
+    iterations any initialisation chunk used (``chunk_iterations_max``)."""
 
 
 def predict_keyframe(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
@@ -120,6 +124,7 @@ def solve_graph(
     n = len(cg.kf_t)
     per_chunk = max(int(round(config.chunk_s * config.keyframe_hz)), 1)
     chunk_starts = range(0, n - 1, per_chunk)
+    chunk_iterations = 0
     for k0 in tqdm(chunk_starts, desc="initialising", unit="chunk", disable=not progress):
         k1 = min(k0 + per_chunk, n - 1)
         for k in range(k0, k1):
@@ -140,10 +145,16 @@ def solve_graph(
             sub.add(gtsam.PriorFactorDouble(PSI0_KEY, values.atDouble(PSI0_KEY), gtsam.noiseModel.Isotropic.Sigma(1, 0.05)))
             sub.add(gtsam.PriorFactorVector(HARD_IRON_KEY, values.atVector(HARD_IRON_KEY), gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
         chunk_values = copy_keys(values, sub.keyVector())
-        solved = levenberg_marquardt(sub, chunk_values, config.max_iterations, config.rel_tol)
+        chunk_stats: dict = {}
+        solved = levenberg_marquardt(sub, chunk_values, config.max_iterations, config.rel_tol, chunk_stats)
+        chunk_iterations = max(chunk_iterations, chunk_stats["iterations"])
         values.update(solved)
-    result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol)
+    stats: dict = {}
+    result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol, stats)
     solution = _solution(cg, result)
+    solution.solver = {**stats, "chunk_iterations_max": chunk_iterations}
+    if stats["stop"] == "max_iterations":
+        warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {config.rel_tol:g}", stacklevel=2)
     if covariances:
         n = len(cg.kf_t)
         cov = marginal_covariances(cg.graph, result, [X(k) for k in range(n)] + [V(k) for k in range(n)])

@@ -1,4 +1,4 @@
-"""Training losses of the networks (paper section 3, DESIGN.md "Networks").
+"""Training losses of the networks (paper section 3, docs/networks.md).
 
 All reductions are means over batch, time and components unless stated. Units follow the
 targets: displacement m, velocity m/s, joint positions m, 6D rotations unitless.
@@ -36,14 +36,14 @@ def mse(mean: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 
 def tlio_loss(out: dict[str, torch.Tensor], target: torch.Tensor, use_nll: bool) -> torch.Tensor:
-    """TLIO / EqNIO / RoNIN: MSE during the warm-up, then Gaussian NLL (DESIGN.md)."""
+    """TLIO / EqNIO / RoNIN: MSE during the warm-up, then Gaussian NLL (docs/networks.md)."""
     if not use_nll:
         return mse(out["mean"], target)
     return gaussian_nll(out["mean"], out["logstd"], target, out.get("yaw"))
 
 
 def airio_loss(out: dict[str, torch.Tensor], target: torch.Tensor, use_nll: bool = True) -> torch.Tensor:
-    """AirIO: 100 * Huber(delta = 0.005) on body velocity + 1e-4 * NLL (DESIGN.md)."""
+    """AirIO: 100 * Huber(delta = 0.005) on body velocity + 1e-4 * NLL (docs/networks.md)."""
     loss = 100.0 * F.huber_loss(out["mean"], target, delta=0.005)
     if use_nll:
         loss = loss + 1e-4 * gaussian_nll(out["mean"], out["logstd"], target)

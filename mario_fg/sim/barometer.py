@@ -1,6 +1,6 @@
 """Barometer model: ISA static pressure (Pa) of the sensor's altitude, plus errors.
 
-ISA troposphere (as DESIGN.md): p = P0 (1 - L h / T0)^(g0 / (R L)) with P0 = 101325 Pa,
+ISA troposphere (docs/simulator.md): p = P0 (1 - L h / T0)^(g0 / (R L)) with P0 = 101325 Pa,
 T0 = 288.15 K, L = 0.0065 K/m, R = 287.05 J/(kg K), g0 = 9.80665 m/s^2; h is the site
 elevation plus the sensor's height in W. Errors: white noise, slow weather drift (random
 walk), sudden persistent steps (doors, HVAC), and a temperature-dependent offset while the

@@ -12,7 +12,7 @@ from mario_fg.nets.features import Augment
 CACHE_ENV_VAR = "MARIO_FG_CACHE"
 
 WINDOWS: dict[str, tuple[int, int]] = {"tlio": (200, 20), "eqnio": (200, 20), "ronin": (200, 20), "airio": (1000, 100), "posenet": (200, 50)}
-"""Default (window length, stride) in 200 Hz samples per model. DESIGN.md: 200 samples for
+"""Default (window length, stride) in 200 Hz samples per model. docs/networks.md: 200 samples for
 TLIO / EqNIO / RoNIN (the paper strides 10-100; 20 here), 1000 / 100 for AirIO."""
 
 
@@ -46,6 +46,9 @@ class DataConfig:
     remove_gravity: bool = True
     augment: Augment = field(default_factory=Augment)
     max_recordings: int = 0
+    val_stride: int = 0
+    """Stride of the validation windows (0: ``stride``); also that of the fixed training subset the
+    per-epoch training metric is computed on."""
 
     def resolved_cache(self) -> Path:
         return Path(self.cache_dir).expanduser() if self.cache_dir else default_cache_dir()
@@ -75,6 +78,11 @@ class TrainConfig:
     threads: int = 1
     max_train_windows: int = 0
     progress: bool = True
+    patience: int = 0
+    """Stop when the validation metric has not improved for this many epochs (0: run all ``epochs``)."""
+    train_eval_windows: int = 2000
+    """Training windows (fixed, evenly spaced, not augmented) on which the validation metric is also
+    computed every epoch, so that train and validation curves compare (0: off)."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -84,3 +92,7 @@ class TrainConfig:
         data = dict(d["data"])
         data["augment"] = Augment(**data["augment"])
         return TrainConfig(**{**d, "model": ModelConfig(**d["model"]), "data": DataConfig(**data)})
+
+    def val_stride(self) -> int:
+        """Stride of the validation windows."""
+        return self.data.val_stride or self.data.window_stride(self.model.arch)[1]
