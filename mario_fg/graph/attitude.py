@@ -20,7 +20,7 @@ import numpy as np
 from gtsam.symbol_shorthand import X
 
 from mario_fg.data.recording import Recording
-from mario_fg.data.resample import common_span
+from mario_fg.data.resample import common_span, resample
 from mario_fg.estimate.strapdown import NavState
 
 FREE_TRANSLATION_SIGMA_M = 1e6
@@ -32,9 +32,12 @@ def ahrs_attitude(rec: Recording, start: NavState, t: np.ndarray, R_200hz: np.nd
     ``R_200hz``: that attitude on the 200 Hz network grid if the caller already has it
     (``graph.learned.network_streams(...).R`` of a recording with a magnetometer), else computed.
     """
-    from mario_fg.nets.features import RATE_HZ, recording_streams
+    from mario_fg.nets.features import RATE_HZ, estimated_attitude
 
-    R = recording_streams(rec, "orient", q0=start.q).R if R_200hz is None else R_200hz
+    if R_200hz is None:
+        rs = resample(rec, RATE_HZ)
+        R_200hz = estimated_attitude("orient", rs.t, rs.imu.gyro, rs.imu.accel, rs.mag, None, start.q)
+    R = R_200hz
     idx = np.clip(np.rint((t - common_span(rec)[0]) * RATE_HZ).astype(int), 0, len(R) - 1)
     return R[idx]
 
