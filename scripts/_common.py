@@ -23,14 +23,15 @@ from mario_fg.eval import evaluate_trajectories
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def command_line() -> str:
-    """The command that ran this script, as a user would type it from the repository root."""
+def command_line(argv: list[str] | None = None) -> str:
+    """The command that ran this script, as typed from the repository root (``argv``: the
+    arguments a ``main(argv)`` was called with, default ``sys.argv[1:]``)."""
     script = Path(sys.argv[0]).resolve()
     try:
         name = str(script.relative_to(ROOT))
     except ValueError:
         name = str(script)
-    return " ".join(["python", name, *map(shlex.quote, sys.argv[1:])])
+    return " ".join(["python", name, *map(shlex.quote, sys.argv[1:] if argv is None else argv)])
 
 
 def git_commit() -> str:

@@ -13,6 +13,7 @@ import itertools
 import sys
 
 import numpy as np
+from _common import command_line
 from scipy.spatial.transform import Rotation, Slerp
 
 from mario_fg.atomic import write_report
@@ -400,7 +401,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     root = data_root()
     results = {key: check(load_any(root / rel)) for key, rel in RECORDINGS.items()}
-    command = "python scripts/aria_sensor_check.py" + (f" --out {args.out}" if args.out != "results/aria_sensor_check" else "")
+    command = command_line(argv)
     text = report(results, command)
     write_report(args.out, results, text)
     print(text)

@@ -24,7 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import torch
+from _common import command_line, single_thread
 
 from mario_fg.atomic import write_report
 from mario_fg.data.mps import ground_truth_from_mps, read_mps_trajectory, read_online_calibration
@@ -241,10 +241,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--out", default="results/real_head_motion", help="output path without extension")
     args = parser.parse_args(argv)
-    torch.set_num_threads(1)
+    single_thread()
     res = run(args.seeds, data_root() / MPS_SAMPLE)
-    command = "python scripts/real_head_motion.py" + ("" if args.seeds == [0, 1, 2] else " --seeds " + " ".join(map(str, args.seeds)))
-    command += "" if args.out == "results/real_head_motion" else f" --out {args.out}"
+    command = command_line(argv)
     text = report(res, command)
     write_report(args.out, res, text)
     print(text)
