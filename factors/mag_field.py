@@ -35,9 +35,29 @@ def mag_field_azimuth_error(R: np.ndarray, psi0: float, m_S: np.ndarray, hard_ir
 
 
 def mag_field_residual(
+    R: np.ndarray, psi0: np.ndarray | float, m_S: np.ndarray, hard_iron: np.ndarray, R_B_S: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """r (..., 1) in rad, H_pose (..., 1, 6) on the Pose3 tangent [rot, trans], H_psi0 (..., 1, 1),
+    H_hard_iron (..., 1, 3); R = R_W_B (..., 3, 3), psi0 (...), m_S and hard_iron (..., 3) in uT,
+    R_B_S (3, 3) or (..., 3, 3)."""
+    R = np.asarray(R, dtype=np.float64)
+    R_B_S = np.asarray(R_B_S, dtype=np.float64)
+    m_B = (R_B_S @ (np.asarray(m_S, dtype=np.float64) - np.asarray(hard_iron, dtype=np.float64))[..., None])[..., 0]
+    h = (R @ m_B[..., None])[..., 0]
+    rho2 = np.maximum(h[..., 0] ** 2 + h[..., 1] ** 2, 1e-12)
+    gR = (h[..., 0:1] * R[..., 1, :] - h[..., 1:2] * R[..., 0, :]) / rho2[..., None]
+    batch = h.shape[:-1]
+    H_pose = np.zeros((*batch, 1, 6))
+    H_pose[..., 0, :3] = np.cross(m_B, gR)
+    r = wrap_angle(np.arctan2(h[..., 1], h[..., 0]) - np.asarray(psi0, dtype=np.float64))
+    H_iron = -(gR[..., None, :] @ R_B_S)
+    return r[..., None], H_pose, -np.ones((*batch, 1, 1)), H_iron
+
+
+def _scalar_residual(
     R: np.ndarray, psi0: float, m_S: np.ndarray, hard_iron: np.ndarray, R_B_S: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """r (1,), H_pose (1,6) on the Pose3 tangent [rot, trans], H_psi0 (1,1), H_hard_iron (1,3)."""
+    """:func:`mag_field_residual` of one sample with scalar arithmetic (the CustomFactor's fast path)."""
     m_B, h = _field_in_world(R, m_S, hard_iron, R_B_S)
     rho2 = max(h[0] * h[0] + h[1] * h[1], 1e-12)
     gR = (-h[1] * R[0] + h[0] * R[1]) / rho2
@@ -54,7 +74,7 @@ def _error(keys: tuple[int, int, int], m_S: np.ndarray, R_B_S: np.ndarray, _: gt
     args = (values.atPose3(pose_key).rotation().matrix(), values.atDouble(psi0_key), m_S, values.atVector(hard_iron_key), R_B_S)
     if H is None:
         return np.array([mag_field_azimuth_error(*args)])
-    r, H[0], H[1], H[2] = mag_field_residual(*args)
+    r, H[0], H[1], H[2] = _scalar_residual(*args)
     return r
 
 

@@ -12,6 +12,9 @@ error 1109), where this loop reached error 196 in 5 iterations (gtsam's LM: 192 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Protocol
+
 import gtsam
 import numpy as np
 
@@ -64,12 +67,55 @@ class Damping:
         return damped
 
 
+class BoundBatched(Protocol):
+    """Batched factors bound to one key layout (``factors.batched.BoundBatches``)."""
+
+    def error(self, values: gtsam.Values) -> float: ...
+
+    def linearize(self, values: gtsam.Values, out: gtsam.GaussianFactorGraph) -> None: ...
+
+
+class Batched(Protocol):
+    """Factors of a graph that are also evaluated in batches (``factors.batched.FactorBatches``)."""
+
+    @property
+    def indices(self) -> Sequence[int]: ...
+
+    def bind(self, values: gtsam.Values) -> BoundBatched: ...
+
+
+class _Problem:
+    """The graph's error and linearisation, with ``batched``'s factors evaluated in batches."""
+
+    def __init__(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, batched: Batched | None) -> None:
+        self.bound = None
+        self.graph = graph
+        if batched is not None and len(batched.indices) > 0:
+            skip = set(batched.indices)
+            self.graph = gtsam.NonlinearFactorGraph()
+            for i in range(graph.size()):
+                if i not in skip:
+                    self.graph.push_back(graph.at(i))
+            self.bound = batched.bind(values)
+
+    def error(self, values: gtsam.Values) -> float:
+        err = self.graph.error(values)
+        return err if self.bound is None else err + self.bound.error(values)
+
+    def linearize(self, values: gtsam.Values) -> gtsam.GaussianFactorGraph:
+        lin = self.graph.linearize(values)
+        if self.bound is not None:
+            self.bound.linearize(values, lin)
+        return lin
+
+
 def levenberg_marquardt(
     graph: gtsam.NonlinearFactorGraph,
     values: gtsam.Values,
     max_iterations: int = 30,
     rel_tol: float = 1e-6,
     stats: dict | None = None,
+    batched: Batched | None = None,
 ) -> gtsam.Values:
     """Minimise ``graph`` from ``values`` with Nielsen's damping update.
 
@@ -80,17 +126,20 @@ def levenberg_marquardt(
     an accepted step lowers the error by less than that, when lambda exceeds ``LAMBDA_MAX``,
     or after ``max_iterations`` linearisations. ``stats``, if given, receives ``iterations``
     (linearisations) and ``stop`` (``tolerance``, ``lambda`` or ``max_iterations``).
+    ``batched``: factors of ``graph`` (by index) to evaluate in vectorised batches instead of
+    one by one (``factors.batched``); the elimination ordering still comes from the whole graph.
     """
     stats = {} if stats is None else stats
     ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
-    err = graph.error(values)
+    problem = _Problem(graph, values, batched)
+    err = problem.error(values)
     lam, nu = LAMBDA_INITIAL, 2.0
     zero = values.zeroVectors()
     damping = Damping(values)
     stats.update(iterations=0, stop="max_iterations")
     for it in range(max_iterations):
         stats["iterations"] = it + 1
-        lin = graph.linearize(values)
+        lin = problem.linearize(values)
         model_err = lin.error(zero)
         while True:
             delta = solve_linear(damping.damped(lin, lam), ordering)
@@ -100,7 +149,7 @@ def levenberg_marquardt(
                 stats["stop"] = "tolerance"
                 return values
             trial = values.retract(delta)
-            trial_err = graph.error(trial)
+            trial_err = problem.error(trial)
             if trial_err < err:
                 rho = (err - trial_err) / predicted
                 lam, nu = max(lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), LAMBDA_MIN), 2.0

@@ -1,0 +1,339 @@
+"""Batched linearisation of the custom factor families: one numpy pass per family.
+
+A Python ``CustomFactor`` costs 8-25 us per linearisation and about as much per error
+evaluation (the callback, the unpacking of ``gtsam.Values`` and numpy overhead on 3x3 arrays;
+docs/factors.md). :class:`FactorBatches` records, next to every per-factor ``CustomFactor`` it
+adds to a graph, the same factor as a row of its family: keys, measurement, square-root
+information and robust kernel. In a Levenberg-Marquardt solve (``mario_fg.solver``) those
+factors are left out of the graph's own linearisation and evaluated instead per family in one
+vectorised call of the factor's ``*_residual`` function:
+
+* error: sum of 0.5 |W r|^2 (Gaussian) or rho(|W r|) (robust kernel rho) over the rows;
+* linearisation: gtsam ``JacobianFactor``s with the whitened Jacobians and right-hand side,
+  reweighted by sqrt(w(|W r|)) under a robust kernel, exactly as gtsam's
+  ``NoiseModelFactor::linearize`` with ``noiseModel::Robust`` (block reweighting); rows of one
+  family with the same keys (e.g. several magnetometer samples at one keyframe) share one
+  linear factor, which is the same least-squares term.
+
+The per-factor versions stay in the graph, so incremental smoothers, marginal covariances and
+sub-graphs see an unchanged graph. Families: displacement (TLIO, EqNIO), body velocity
+(AirIO), heading velocity (RoNIN, gait cue), magnetometer yaw and magnetometer field heading.
+Zero velocity and the barometer are built-in gtsam factors already (no Python callback).
+Values: Pose3 states by ``gtsam.utilities.extractPose3`` (one call for all), Vector states by
+``extractVectors`` per key letter, Doubles one by one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from factors.learned import displacement_factor, displacement_residual
+from factors.mag_field import mag_field_heading_factor, mag_field_residual
+from factors.magnetometer import mag_yaw_factor, mag_yaw_residual
+from factors.noise import DEFAULT_ROBUST_K, RobustKernel
+from factors.velocity import body_velocity_factor, body_velocity_residual, heading_velocity_factor, heading_velocity_residual
+
+POSE, VECTOR, DOUBLE = "pose", "vector", "double"
+_KEY_CHAR_SHIFT = 56
+"""gtsam.Symbol keeps its letter in the top 8 bits of the 64-bit key."""
+
+
+def _kernel(robust: RobustKernel, robust_k: float | None) -> tuple[str, float] | gtsam.noiseModel.mEstimator.Base | None:
+    """(name, k) for the kernels of ``factors.noise.robustify`` given by name, else the mEstimator itself."""
+    if robust is None or not isinstance(robust, str):
+        return robust
+    name = robust.lower()
+    return name, DEFAULT_ROBUST_K[name] if robust_k is None else float(robust_k)
+
+
+def _weight_and_loss(kernel, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Robust weight w(e) and loss rho(e) of whitened residual norms ``e`` (gtsam's mEstimator formulas)."""
+    if kernel is None:
+        return np.ones_like(e), 0.5 * e * e
+    if isinstance(kernel, tuple):
+        name, k = kernel
+        if name == "huber":
+            inside = e <= k
+            return np.where(inside, 1.0, k / np.maximum(e, k)), np.where(inside, 0.5 * e * e, k * e - 0.5 * k * k)
+        k2 = k * k
+        return k2 / (k2 + e * e), 0.5 * k2 * np.log1p(e * e / k2)
+    return np.array([kernel.weight(float(x)) for x in e]), np.array([kernel.loss(float(x)) for x in e])
+
+
+@dataclass
+class _Family:
+    """One factor family: how to evaluate it and the rows recorded so far."""
+
+    name: str
+    kinds: tuple[str, ...]
+    residual: Callable[..., tuple]
+    dim: int
+    indices: list[int] = field(default_factory=list)
+    keys: list[tuple[int, ...]] = field(default_factory=list)
+    meas: list = field(default_factory=list)
+    consts: list = field(default_factory=list)
+    sqrt_info: list[np.ndarray] = field(default_factory=list)
+    kernels: list = field(default_factory=list)
+
+
+def _displacement(states: list, meas: np.ndarray, _consts) -> tuple:
+    (R_i, p_i), (R_j, p_j) = states
+    r, H_i, H_j = displacement_residual(R_i, p_i, R_j, p_j, meas)
+    return r, [H_i, H_j]
+
+
+def _pose_velocity(residual: Callable) -> Callable:
+    def evaluate(states: list, meas: np.ndarray, _consts) -> tuple:
+        (R, _), v = states
+        r, H_pose, H_vel = residual(R, v, meas)
+        return r, [H_pose, H_vel]
+
+    return evaluate
+
+
+def _mag_yaw(states: list, meas: np.ndarray, _consts) -> tuple:
+    (R, _), psi0 = states
+    r, H_pose, H_psi0 = mag_yaw_residual(R, psi0, meas)
+    return r, [H_pose, H_psi0]
+
+
+def _mag_field(states: list, meas: np.ndarray, consts) -> tuple:
+    (R, _), psi0, hard_iron = states
+    r, H_pose, H_psi0, H_iron = mag_field_residual(R, psi0, meas, hard_iron, consts)
+    return r, [H_pose, H_psi0, H_iron]
+
+
+class FactorBatches:
+    """The batchable custom factors of one graph, each recorded with its position in the graph.
+
+    Add factors through the family methods (they add the per-factor ``CustomFactor`` to the
+    graph and return its index); hand the object to ``mario_fg.solver.levenberg_marquardt``.
+    Arguments are those of the factor constructors of the same name (``factors``).
+    """
+
+    def __init__(self) -> None:
+        self._families = {
+            "displacement": _Family("displacement", (POSE, POSE), _displacement, 3),
+            "body_velocity": _Family("body_velocity", (POSE, VECTOR), _pose_velocity(body_velocity_residual), 3),
+            "heading_velocity": _Family("heading_velocity", (POSE, VECTOR), _pose_velocity(heading_velocity_residual), 3),
+            "mag_yaw": _Family("mag_yaw", (POSE, DOUBLE), _mag_yaw, 1),
+            "mag_field_heading": _Family("mag_field_heading", (POSE, DOUBLE, VECTOR), _mag_field, 1),
+        }
+
+    def _record(self, family: str, graph: gtsam.NonlinearFactorGraph, factor, keys, meas, consts, robust, robust_k) -> int:
+        fam = self._families[family]
+        model = factor.noiseModel()
+        base = model.noise() if isinstance(model, gtsam.noiseModel.Robust) else model
+        index = graph.size()
+        graph.add(factor)
+        fam.indices.append(index)
+        fam.keys.append(tuple(int(k) for k in keys))
+        fam.meas.append(meas)
+        fam.consts.append(consts)
+        fam.sqrt_info.append(np.asarray(base.R(), dtype=np.float64))
+        fam.kernels.append(_kernel(robust, robust_k))
+        return index
+
+    def displacement(self, graph, pose_i_key: int, pose_j_key: int, d_hat, cov, robust: RobustKernel = None, robust_k=None) -> int:
+        """``factors.displacement_factor`` (m, heading frame H_i), added to ``graph``; returns its index."""
+        factor = displacement_factor(pose_i_key, pose_j_key, d_hat, cov, robust, robust_k)
+        return self._record("displacement", graph, factor, (pose_i_key, pose_j_key), np.array(d_hat, float).reshape(3), None, robust, robust_k)
+
+    def body_velocity(self, graph, pose_key: int, vel_key: int, v_hat_B, cov, robust: RobustKernel = None, robust_k=None) -> int:
+        """``factors.body_velocity_factor`` (m/s, body frame), added to ``graph``; returns its index."""
+        factor = body_velocity_factor(pose_key, vel_key, v_hat_B, cov, robust, robust_k)
+        return self._record("body_velocity", graph, factor, (pose_key, vel_key), np.array(v_hat_B, float).reshape(3), None, robust, robust_k)
+
+    def heading_velocity(self, graph, pose_key: int, vel_key: int, v_hat_H, cov, robust: RobustKernel = None, robust_k=None) -> int:
+        """``factors.heading_velocity_factor`` (m/s, heading frame), added to ``graph``; returns its index."""
+        factor = heading_velocity_factor(pose_key, vel_key, v_hat_H, cov, robust, robust_k)
+        return self._record("heading_velocity", graph, factor, (pose_key, vel_key), np.array(v_hat_H, float).reshape(3), None, robust, robust_k)
+
+    def mag_yaw(self, graph, pose_key: int, psi0_key: int, psi_meas: float, sigma: float, robust: RobustKernel = None, robust_k=None) -> int:
+        """``factors.mag_yaw_factor`` (rad), added to ``graph``; returns its index."""
+        factor = mag_yaw_factor(pose_key, psi0_key, psi_meas, sigma, robust, robust_k)
+        return self._record("mag_yaw", graph, factor, (pose_key, psi0_key), float(psi_meas), None, robust, robust_k)
+
+    def mag_field_heading(
+        self, graph, pose_key: int, psi0_key: int, hard_iron_key: int, m_S, R_B_S, sigma: float, robust: RobustKernel = None, robust_k=None
+    ) -> int:
+        """``factors.mag_field.mag_field_heading_factor`` (raw field uT, rad), added to ``graph``; returns its index."""
+        factor = mag_field_heading_factor(pose_key, psi0_key, hard_iron_key, m_S, R_B_S, sigma, robust, robust_k)
+        meas, consts = np.array(m_S, float).reshape(3), np.array(R_B_S, float).reshape(3, 3)
+        return self._record("mag_field_heading", graph, factor, (pose_key, psi0_key, hard_iron_key), meas, consts, robust, robust_k)
+
+    @property
+    def indices(self) -> list[int]:
+        """Positions in the graph of every recorded factor."""
+        return [i for fam in self._families.values() for i in fam.indices]
+
+    def __len__(self) -> int:
+        return sum(len(fam.indices) for fam in self._families.values())
+
+    def restrict(self, indices: Sequence[int]) -> FactorBatches:
+        """The rows of a sub-graph made of the graph's factors ``indices`` in that order (positions renumbered)."""
+        position = {int(i): n for n, i in enumerate(indices)}
+        out = FactorBatches()
+        for name, fam in self._families.items():
+            sub = out._families[name]
+            for row, index in enumerate(fam.indices):
+                if index in position:
+                    sub.indices.append(position[index])
+                    for attr in ("keys", "meas", "consts", "sqrt_info", "kernels"):
+                        getattr(sub, attr).append(getattr(fam, attr)[row])
+        return out
+
+    def bind(self, values: gtsam.Values) -> BoundBatches:
+        """An evaluator for Values with the keys of ``values`` (the key layout is resolved once)."""
+        layout = _Layout(values)
+        return BoundBatches([_BoundFamily(fam, layout) for fam in self._families.values() if fam.indices])
+
+
+class _Layout:
+    """Row of each key in the arrays extracted from Values with a fixed key set."""
+
+    def __init__(self, values: gtsam.Values) -> None:
+        self.pose_keys = np.array(gtsam.utilities.allPose3s(values).keys(), dtype=np.uint64)
+        keys = np.array(values.keys(), dtype=np.uint64)
+        self.chars = keys >> np.uint64(_KEY_CHAR_SHIFT)
+        self.keys = keys
+
+    def pose_rows(self, keys: np.ndarray) -> np.ndarray:
+        rows = np.searchsorted(self.pose_keys, keys)
+        if np.any(rows >= len(self.pose_keys)) or np.any(self.pose_keys[np.minimum(rows, len(self.pose_keys) - 1)] != keys):
+            raise KeyError("a batched factor refers to a Pose3 key missing from the values")
+        return rows
+
+    def vector_rows(self, keys: np.ndarray) -> tuple[str, np.ndarray]:
+        chars = np.unique(keys >> np.uint64(_KEY_CHAR_SHIFT))
+        if len(chars) != 1:
+            raise ValueError("the vector keys of one batched family must share one symbol letter")
+        same = np.sort(self.keys[self.chars == chars[0]])
+        rows = np.searchsorted(same, keys)
+        if np.any(rows >= len(same)) or np.any(same[np.minimum(rows, len(same) - 1)] != keys):
+            raise KeyError("a batched factor refers to a Vector key missing from the values")
+        return chr(int(chars[0])), rows
+
+
+class _States:
+    """Arrays of one gtsam.Values, extracted once and shared by all families."""
+
+    def __init__(self, values: gtsam.Values) -> None:
+        self.values = values
+        self._poses: tuple[np.ndarray, np.ndarray] | None = None
+        self._vectors: dict[str, np.ndarray] = {}
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._poses is None:
+            P = gtsam.utilities.extractPose3(self.values)
+            self._poses = (P[:, :9].reshape(-1, 3, 3), P[:, 9:])
+        return self._poses
+
+    def vectors(self, char: str) -> np.ndarray:
+        if char not in self._vectors:
+            self._vectors[char] = gtsam.utilities.extractVectors(self.values, char)
+        return self._vectors[char]
+
+
+class _BoundFamily:
+    """A family's rows as arrays, sorted so that rows with the same keys are contiguous."""
+
+    def __init__(self, fam: _Family, layout: _Layout) -> None:
+        order = sorted(range(len(fam.keys)), key=lambda r: fam.keys[r])
+        self.fam = fam
+        self.keys = np.array([fam.keys[r] for r in order], dtype=np.uint64)
+        self.meas = np.array([fam.meas[r] for r in order], dtype=np.float64)
+        self.consts = np.array([fam.consts[r] for r in order]) if fam.consts[0] is not None else None
+        self.sqrt_info = np.array([fam.sqrt_info[r] for r in order])
+        kernels = [fam.kernels[r] for r in order]
+        self.kernel_groups = [(k, np.array([i for i, kk in enumerate(kernels) if kk is k or kk == k])) for k in _unique(kernels)]
+        self.lookups: list[tuple[str, object]] = []
+        for col, kind in enumerate(fam.kinds):
+            keys = self.keys[:, col]
+            if kind == POSE:
+                self.lookups.append((POSE, layout.pose_rows(keys)))
+            elif kind == VECTOR:
+                self.lookups.append((VECTOR, layout.vector_rows(keys)))
+            else:
+                unique, rows = np.unique(keys, return_inverse=True)
+                self.lookups.append((DOUBLE, ([int(k) for k in unique], rows)))
+        change = np.flatnonzero(np.any(self.keys[1:] != self.keys[:-1], axis=1)) + 1
+        self.groups = list(zip(np.r_[0, change], np.r_[change, len(self.keys)]))
+        self.group_keys = [[int(k) for k in self.keys[a]] for a, _ in self.groups]
+
+    def _whitened(self, states: _States, jacobians: bool) -> tuple[np.ndarray, list[np.ndarray] | None, np.ndarray, np.ndarray]:
+        """Whitened residuals e (m, d), whitened Jacobians, robust weights and losses per row."""
+        args = []
+        for kind, lookup in self.lookups:
+            if kind == POSE:
+                R, p = states.poses()
+                args.append((R[lookup], p[lookup]))
+            elif kind == VECTOR:
+                char, rows = lookup
+                args.append(states.vectors(char)[rows])
+            else:
+                unique, rows = lookup
+                args.append(np.array([states.values.atDouble(k) for k in unique])[rows])
+        r, H = self.fam.residual(args, self.meas, self.consts)
+        r = r.reshape(len(self.keys), self.fam.dim)
+        e = np.einsum("mij,mj->mi", self.sqrt_info, r)
+        norm = np.linalg.norm(e, axis=1)
+        w = np.empty(len(e))
+        loss = np.empty(len(e))
+        for kernel, rows in self.kernel_groups:
+            w[rows], loss[rows] = _weight_and_loss(kernel, norm[rows])
+        A = None
+        if jacobians:
+            A = [self.sqrt_info @ h.reshape(len(self.keys), self.fam.dim, -1) for h in H]
+        return e, A, w, loss
+
+    def error(self, states: _States) -> float:
+        return float(np.sum(self._whitened(states, False)[3]))
+
+    def linearize(self, states: _States, out: gtsam.GaussianFactorGraph) -> None:
+        e, A, w, _ = self._whitened(states, True)
+        s = np.sqrt(w)[:, None]
+        b = -(e * s)
+        A = [a * s[:, :, None] for a in A]
+        d = self.fam.dim
+        for (lo, hi), keys in zip(self.groups, self.group_keys):
+            rows = (hi - lo) * d
+            blocks = [a[lo:hi].reshape(rows, -1) for a in A]
+            rhs = b[lo:hi].reshape(rows)
+            model = gtsam.noiseModel.Unit.Create(rows)
+            if len(keys) == 1:
+                out.push_back(gtsam.JacobianFactor(keys[0], blocks[0], rhs, model))
+            elif len(keys) == 2:
+                out.push_back(gtsam.JacobianFactor(keys[0], blocks[0], keys[1], blocks[1], rhs, model))
+            else:
+                out.push_back(gtsam.JacobianFactor(keys[0], blocks[0], keys[1], blocks[1], keys[2], blocks[2], rhs, model))
+
+
+def _unique(items: list) -> list:
+    out: list = []
+    for x in items:
+        if not any(x is y or x == y for y in out):
+            out.append(x)
+    return out
+
+
+class BoundBatches:
+    """Error and linearisation of every recorded family at Values with the bound key layout."""
+
+    def __init__(self, families: list[_BoundFamily]) -> None:
+        self._families = families
+
+    def error(self, values: gtsam.Values) -> float:
+        """Sum of the recorded factors' errors (gtsam's ``NonlinearFactor.error`` of each)."""
+        states = _States(values)
+        return sum(fam.error(states) for fam in self._families)
+
+    def linearize(self, values: gtsam.Values, out: gtsam.GaussianFactorGraph) -> None:
+        """Append the recorded factors' linearisation at ``values`` to ``out``."""
+        states = _States(values)
+        for fam in self._families:
+            fam.linearize(states, out)
