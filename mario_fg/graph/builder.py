@@ -15,7 +15,7 @@ fires; priors on the first state.
 
 Fault protections (``graph.gating``, switches in ``GraphConfig``, docs/robustness.md): the
 magnetometer field gate (norm and dip), the baro step test (the bias random walk widened at
-a step), the two-IMU bias-jump test (both bias random walks widened there), gap bridging
+a step), the two-IMU bias-jump test (the gyro or accelerometer bias random walk that jumped widened there, on both IMUs), gap bridging
 (uniform keyframes and unknown-motion noise over IMU dropouts, no baro factor without baro
 samples) and the IMU2 clock search range.
 """
@@ -30,7 +30,7 @@ import numpy as np
 from gtsam.symbol_shorthand import B, C, V, X
 
 import factors
-from factors.mag_field import mag_field_heading_factor
+from factors.batched import FactorBatches
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.estimate.strapdown import NavState
 from mario_fg.geometry import rotation_from_wxyz
@@ -87,34 +87,42 @@ class Preintegrated:
     params: gtsam.PreintegrationCombinedParams
 
 
-def widened_params(imu: ImuStream, scale: float, config: GraphConfig, dt: float, gap: bool, jump: bool) -> gtsam.PreintegrationCombinedParams:
-    """Parameters of one interval of ``dt`` s: unknown-motion noise over a gap, a bias jump's random walk."""
+def widened_params(
+    imu: ImuStream, scale: float, config: GraphConfig, dt: float, gap: bool, gyro_jump: bool, accel_jump: bool
+) -> gtsam.PreintegrationCombinedParams:
+    """Parameters of one interval of ``dt`` s: unknown-motion noise over a gap, a gyro / accelerometer bias jump's random walk."""
     p = imu_params(imu, scale, config)
     if gap:
         p.setGyroscopeCovariance(config.gap_gyro_noise_density**2 * np.eye(3))
         p.setAccelerometerCovariance(config.gap_accel_noise_density**2 * np.eye(3))
-    if jump:
+    if gyro_jump:
         p.setBiasOmegaCovariance(config.bias_jump_gyro_sigma**2 / dt * np.eye(3))
+    if accel_jump:
         p.setBiasAccCovariance(config.bias_jump_accel_sigma**2 / dt * np.eye(3))
     return p
 
 
-def preintegrate(imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig, jumps: np.ndarray | None = None) -> Preintegrated:
+def preintegrate(
+    imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig, jumps: gating.BiasJumps | None = None
+) -> Preintegrated:
     """Preintegrate ``imu`` (moved to the body origin) over each [kf_t[k], kf_t[k+1]), zero-bias linearisation.
 
     With ``config.bridge_gaps`` intervals over a dropout get :func:`widened_params`, as do the
-    intervals flagged in ``jumps`` (bool per interval: a detected bias jump).
+    intervals flagged in ``jumps`` (a detected gyro or accelerometer bias jump: only that
+    sensor's bias random walk is widened).
     """
     imu = imu_at_body_origin(imu)
     params = imu_params(imu, scale, config)
     gaps = gating.gap_intervals(imu.t, kf_t, config.gap_factor) if config.bridge_gaps else np.zeros(len(kf_t) - 1, dtype=bool)
-    jumps = np.zeros(len(kf_t) - 1, dtype=bool) if jumps is None else jumps
+    none = np.zeros(len(kf_t) - 1, dtype=bool)
+    gyro_jumps, accel_jumps = (none, none) if jumps is None else (jumps.gyro, jumps.accel)
     pims = []
     zero = gtsam.imuBias.ConstantBias()
     samples = np.hstack([imu.accel, imu.gyro])
     for k in range(len(kf_t) - 1):
-        special = gaps[k] or jumps[k]
-        p = widened_params(imu, scale, config, float(kf_t[k + 1] - kf_t[k]), gaps[k], jumps[k]) if special else params
+        special = gaps[k] or gyro_jumps[k] or accel_jumps[k]
+        dt_k = float(kf_t[k + 1] - kf_t[k])
+        p = widened_params(imu, scale, config, dt_k, gaps[k], gyro_jumps[k], accel_jumps[k]) if special else params
         pim = gtsam.PreintegratedCombinedMeasurements(p, zero)
         meas, dt = interval_measurements(imu.t, samples, kf_t[k], kf_t[k + 1])
         for m, d in zip(meas, dt):
@@ -160,6 +168,10 @@ class ClassicalGraph:
     baro_altitude: np.ndarray | None = None
     detections: dict[str, int] = field(default_factory=dict)
     """Fault protections that fired: counts of flagged intervals or rejected samples."""
+    learned_vertical: bool = True
+    """Whether learned factors added later keep their vertical component (``graph.learned``)."""
+    batches: FactorBatches = field(default_factory=FactorBatches)
+    """The graph's custom factors by family, for the solver's batched linearisation (``factors.batched``)."""
 
 
 def keyframe_times(rec: Recording, hz: float) -> np.ndarray:
@@ -218,11 +230,13 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         imu2_offset_s=offset,
         has_baro=use_baro,
         has_mag=use_mag,
+        learned_vertical=not use_baro or config.learned_vertical_with_baro,
     )
     cg.interval_factors = [[] for _ in range(n - 1)]
     cg.keyframe_factors = [[] for _ in range(n)]
     if jumps is not None:
-        cg.detections["imu_bias_jump_intervals"] = int(jumps.sum())
+        cg.detections["imu_gyro_bias_jump_intervals"] = int(jumps.gyro.sum())
+        cg.detections["imu_accel_bias_jump_intervals"] = int(jumps.accel.sum())
     if config.bridge_gaps:
         cg.detections["imu_gap_intervals"] = int(gating.gap_intervals(rec.imu.t, kf_t, config.gap_factor).sum())
 
@@ -301,10 +315,10 @@ def _add_mag(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> No
     for j, t in enumerate(rec.mag.t):
         k = int(np.argmin(np.abs(cg.kf_t - t)))
         if keep[j] and abs(cg.kf_t[k] - t) <= 0.5 / config.keyframe_hz:
-            factor = mag_field_heading_factor(
-                X(k), PSI0_KEY, HARD_IRON_KEY, rec.mag.field[j], R_B_S, config.mag_sigma_rad, config.mag_robust
+            index = cg.batches.mag_field_heading(
+                cg.graph, X(k), PSI0_KEY, HARD_IRON_KEY, rec.mag.field[j], R_B_S, config.mag_sigma_rad, config.mag_robust
             )
-            add(factor, cg.keyframe_factors[k])
+            cg.keyframe_factors[k].append(index)
 
 
 def _window_mean(t: np.ndarray, x: np.ndarray, a: float, b: float) -> float:

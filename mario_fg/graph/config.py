@@ -38,7 +38,12 @@ class GraphConfig:
     0.1 % and 1e-6 (and a 30 s one took 85 iterations at 0.01 %), so the default stops at
     0.1 %. The classical graph needs more: stopping at 0.1 % left +all on a 90 s walk at
     heading RMSE 3.2 deg (rotation 9.8 deg), 0.01 % reached 1.7 / 6.1 deg, 1e-7 1.6 / 5.5 deg;
-    ``CLASSICAL`` holds its settings.
+    ``CLASSICAL`` holds its settings. ``max_iterations`` is only a safety cap: the solves run
+    to ``rel_tol`` (a cap of 30 / 100 stopped 5-min graphs early); one that reaches the cap
+    warns, and ``GraphSolution.solver`` reports the iterations used.
+    ``baro_bias_rw`` (m/sqrt(s)): the simulated barometer's weather walk is 0.1 Pa/sqrt(s) =
+    0.008 m/sqrt(s), its random door / HVAC steps (2 Pa at 0.3 per minute) add about
+    0.012 m/sqrt(s); 0.02 covers both (0.05 let the graph move the bias by tens of metres).
     ``initial_pose_sigma`` (rad, m) / ``initial_velocity_sigma`` (m/s): priors on the first
     keyframe for a start state from ground truth (the benchmark protocol); a start from the
     sensors carries its own attitude and velocity sigmas (``estimate.strapdown.static_alignment``).
@@ -47,6 +52,9 @@ class GraphConfig:
     offset psi0, the hard iron and the gyro bias traded against each other under simulated
     indoor disturbances (graph-fused TLIO +all, 60 s walk: heading RMSE 52.8 deg, ATE 28.4 m;
     with it 7.2 deg, 2.95 m), and the classical graph's heading was unbounded on 20-min walks.
+
+    ``learned_vertical_with_baro``: keep the learned factors' vertical component when the
+    barometer is in the graph (off: the barometer governs the vertical, ``graph.learned``).
 
     Fault protections (``graph.gating``; all on by default, ``without_protection()`` turns
     them off, by name of ``PROTECTIONS``, for comparisons; ``docs/robustness.md``):
@@ -81,7 +89,7 @@ class GraphConfig:
     initial_accel_bias_sigma: float = 0.1
     initial_gyro_bias_sigma: float = 0.01
     baro_sigma_m: float = 0.3
-    baro_bias_rw: float = 0.05
+    baro_bias_rw: float = 0.02
     baro_bias_initial_sigma: float = 5.0
     mag_sigma_rad: float = 0.15
     mag_robust: str | None = "cauchy"
@@ -110,11 +118,12 @@ class GraphConfig:
     gap_accel_noise_density: float = 1.0
     gap_gyro_noise_density: float = 0.3
     imu2_max_offset_s: float = 0.1
+    learned_vertical_with_baro: bool = False
     attitude_prior: bool = True
     attitude_prior_sigma_deg: float = 3.0
     attitude_prior_every_s: float = 1.0
     chunk_s: float = 5.0
-    max_iterations: int = 30
+    max_iterations: int = 300
     rel_tol: float = 1e-3
 
     def without_protection(self, *names: str) -> GraphConfig:
@@ -135,5 +144,5 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(max_iterations=100, rel_tol=1e-4)
+CLASSICAL = GraphConfig(rel_tol=1e-4)
 """The classical estimator's graph (``mario-fg estimate --method classical``): tighter convergence."""

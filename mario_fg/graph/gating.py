@@ -13,9 +13,10 @@ All run before the solve, from the raw streams, so they cost a few vectorised pa
   k-sigma) from its neighbours' median is a pressure step (door, HVAC) not a movement.
 * IMU (``bias_jump_intervals``): with two IMUs on one rigid body the difference of their
   body-frame angular rates (rad/s) and body-origin specific forces (m/s^2) is the bias
-  difference plus noise; a jump (the largest within 2 s) of its median (robust to the brief disagreements of fast
-  turns, from scale errors) between the 2 s before and after a keyframe, larger than
-  robust k-sigma and a floor, is a bias jump of one of them.
+  difference plus their relative scale / misalignment times the motion (fitted over the
+  recording and removed) plus noise; a jump (the largest within 2 s) of its median between
+  the 2 s before and after a keyframe, larger than robust k-sigma and a floor, is a bias
+  jump of one of them, of the gyro or of the accelerometer (flagged separately).
 * Gaps (``gap_intervals``): keyframe intervals that overlap a hole of more than
   ``gap_factor`` nominal sample periods in a stream.
 """
@@ -182,6 +183,52 @@ def _median_jump(x: np.ndarray, at: np.ndarray, n: int) -> np.ndarray:
     return np.where(valid, np.linalg.norm(med[i] - med[i - n], axis=1), 0.0)
 
 
+def _bin_means(imu: ImuStream, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean angular rate and specific force of ``imu`` in each bin [edges[k], edges[k+1]).
+
+    Bin means, not point samples: the lever-arm term alpha x r of a body-origin IMU is a
+    differentiated gyro, white to the sample rate (~0.3 m/s^2 per sample at 1 kHz); its mean
+    over a bin telescopes to (w_end - w_start) x r / bin.
+    """
+    idx = np.clip(np.searchsorted(imu.t, edges), 0, len(imu.t) - 1)
+    count = np.maximum(np.diff(idx), 1)[:, None]
+    out = []
+    for x in (imu.gyro, imu.accel):
+        c = np.vstack([np.zeros((1, 3)), np.cumsum(x, axis=0)])
+        out.append((c[idx[1:]] - c[idx[:-1]]) / count)
+    return out[0], out[1]
+
+
+def _relative_residual(x1: np.ndarray, x2: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """x1 - x2 minus its least-squares fit A x1 + c + (a step at each bin index of ``steps``),
+    the steps kept in the result: the two sensors' relative scale and misalignment (0.4 % /
+    0.2 % each: 0.01 rad/s at 2 rad/s in a turn) and their constant bias difference removed;
+    what is left is noise plus the changes of the bias difference. Fitting the known steps
+    keeps a jump from leaking into A (a 0.3 m/s^2 jump otherwise showed up again where the
+    head's tilt changed)."""
+    d = x1 - x2
+    H = (np.arange(len(x1))[:, None] >= np.asarray(steps)[None, :]).astype(float)
+    X = np.column_stack([x1, np.ones(len(x1)), H])
+    coef, *_ = np.linalg.lstsq(X, d, rcond=None)
+    return d - X[:, :4] @ coef[:4]
+
+
+@dataclass
+class BiasJumps:
+    """Outcome of :func:`bias_jump_intervals`: per keyframe interval, a jump of the gyro (rad/s) or
+    the accelerometer (m/s^2) bias difference, and the largest jump statistic of each."""
+
+    gyro: np.ndarray
+    accel: np.ndarray
+    peak_gyro_rads: float = 0.0
+    peak_accel_mps2: float = 0.0
+
+    @property
+    def any(self) -> np.ndarray:
+        """Intervals with either jump."""
+        return self.gyro | self.accel
+
+
 def bias_jump_intervals(
     imu1: ImuStream,
     imu2: ImuStream,
@@ -190,27 +237,39 @@ def bias_jump_intervals(
     min_gyro_rads: float,
     min_accel_mps2: float,
     window_s: float = 2.0,
-) -> np.ndarray:
-    """Boolean per keyframe interval: a jump of the two IMUs' bias difference at its start keyframe (or its neighbours)."""
+    bin_s: float = 0.02,
+) -> BiasJumps:
+    """Per keyframe interval: a jump of the two IMUs' gyro / accelerometer bias difference at its start keyframe (or its neighbours).
+
+    Both IMUs at the body origin, averaged in ``bin_s`` bins; their difference minus the fitted
+    relative scale and misalignment (:func:`_relative_residual`); the jump of its median between
+    the ``window_s`` before and after each keyframe, kept where it is the largest within
+    ``window_s`` and over robust ``k_sigma`` and the floor. Refitted with the detected jumps as
+    steps until the detections repeat (at most 3 fits).
+    """
+    n_int = max(len(kf_t) - 1, 0)
+    none = BiasJumps(np.zeros(n_int, dtype=bool), np.zeros(n_int, dtype=bool))
     a, b = imu_at_body_origin(imu1), imu_at_body_origin(imu2)
-    grid = np.arange(max(a.t[0], b.t[0]), min(a.t[-1], b.t[-1]), 0.01)
-    if len(grid) < 2 or len(kf_t) < 2:
-        return np.zeros(max(len(kf_t) - 1, 0), dtype=bool)
-
-    def diff(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-        return np.column_stack([np.interp(grid, a.t, x1[:, k]) - np.interp(grid, b.t, x2[:, k]) for k in range(3)])
-
-    flags = np.zeros(len(kf_t), dtype=bool)
-    at = np.searchsorted(grid, kf_t)
-    n = int(round(window_s / (grid[1] - grid[0])))
+    edges = np.arange(max(a.t[0], b.t[0]), min(a.t[-1], b.t[-1]), bin_s)
+    n = int(round(window_s / bin_s))
+    if len(edges) < 2 * n + 2 or len(kf_t) < 2:
+        return none
+    w1, f1 = _bin_means(a, edges)
+    w2, f2 = _bin_means(b, edges)
+    at = np.searchsorted(0.5 * (edges[1:] + edges[:-1]), kf_t)
     per_window = max(int(round(window_s / float(np.median(np.diff(kf_t))))), 1)
-    if len(grid) < 2 * n:
-        return flags[:-1]
-    for d, floor in ((diff(a.gyro, b.gyro), min_gyro_rads), (diff(a.accel, b.accel), min_accel_mps2)):
-        jump = _median_jump(d, at, n)
-        peak = jump >= maximum_filter1d(jump, 2 * per_window + 1, mode="nearest")
-        flags |= peak & (jump > max(k_sigma * robust_sigma(jump), floor))
-    return _dilate(flags[:-1])
+    out = []
+    for x1, x2, floor in ((w1, w2, min_gyro_rads), (f1, f2, min_accel_mps2)):
+        flags = np.zeros(len(kf_t), dtype=bool)
+        for _ in range(3):
+            jump = _median_jump(_relative_residual(x1, x2, at[flags]), at, n)
+            peak = jump >= maximum_filter1d(jump, 2 * per_window + 1, mode="nearest")
+            new = peak & (jump > max(k_sigma * robust_sigma(jump), floor))
+            if np.array_equal(new, flags):
+                break
+            flags = new
+        out.append((_dilate(flags[:-1]), float(jump.max())))
+    return BiasJumps(gyro=out[0][0], accel=out[1][0], peak_gyro_rads=out[0][1], peak_accel_mps2=out[1][1])
 
 
 def gap_intervals(t: np.ndarray, kf_t: np.ndarray, gap_factor: float = 3.0) -> np.ndarray:

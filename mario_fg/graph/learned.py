@@ -32,7 +32,6 @@ import torch
 from gtsam.symbol_shorthand import V, X
 from scipy.stats import chi2
 
-import factors
 from mario_fg.data.recording import Recording
 from mario_fg.data.resample import common_span
 from mario_fg.errors import InputError
@@ -211,23 +210,51 @@ def network_streams(rec: Recording, start: NavState) -> Streams:
     return recording_streams(rec, "orient" if rec.mag is not None else "gyro", q0=start.q)
 
 
+UNINFORMATIVE_SIGMA = 100.0
+"""Sigma (m or m/s) given to a measurement component that is left to other sensors."""
+
+
+def without_vertical(cov: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Covariances (K,3,3) with the component along ``up`` (K,3), the world vertical in each
+    measurement's frame, made uninformative: Sigma + s^2 u u^T, whose information is that of the
+    measurement with its vertical part marginalised out (the horizontal information is kept, the
+    correlations with the vertical included)."""
+    u = up / np.linalg.norm(up, axis=1, keepdims=True)
+    return cov + UNINFORMATIVE_SIGMA**2 * np.einsum("ki,kj->kij", u, u)
+
+
+def measurement_up(meas: LearnedMeasurements, st: Streams, ends: np.ndarray) -> np.ndarray:
+    """The world vertical (K,3) in each measurement's frame: e_z in the heading frames, R_j^T e_z
+    (estimated attitude at the keyframe's grid sample) for body-frame velocities."""
+    if meas.kind != "body_velocity":
+        return np.tile([0.0, 0.0, 1.0], (len(meas.pairs), 1))
+    return st.R[np.array([ends[j] for _, j in meas.pairs]), 2, :]
+
+
 def add_measurements(cg: ClassicalGraph, meas: LearnedMeasurements, variance_scale: float = 1.0) -> int:
     """Add one factor per measurement (its kind's factor, covariance x ``variance_scale``); returns how many."""
     for (i, j), z, cov in zip(meas.pairs, meas.mean, meas.cov * variance_scale):
         if meas.kind == "displacement":
-            cg.interval_factors[j - 1].append(cg.graph.size())
-            cg.graph.add(factors.displacement_factor(X(i), X(j), z, cov))
+            cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), z, cov))
             continue
-        make = factors.heading_velocity_factor if meas.kind == "heading_velocity" else factors.body_velocity_factor
-        cg.keyframe_factors[j].append(cg.graph.size())
-        cg.graph.add(make(X(j), V(j), z, cov))
+        make = cg.batches.heading_velocity if meas.kind == "heading_velocity" else cg.batches.body_velocity
+        cg.keyframe_factors[j].append(make(cg.graph, X(j), V(j), z, cov))
     return len(meas.pairs)
 
 
 def add_learned_factors(
     cg: ClassicalGraph, rec: Recording, start: NavState, model_name: str, keyframe_hz: float, st: Streams | None = None
 ) -> int:
-    """Add the calibrated learned factor of ``model_name`` at every usable keyframe; returns how many."""
+    """Add the calibrated learned factor of ``model_name`` at every usable keyframe; returns how many.
+
+    With the barometer in the graph (``cg.learned_vertical`` False) the measurements' vertical
+    component is left to it (:func:`without_vertical`): the networks' vertical is biased (about
+    -2.5 cm per 1 s window on simulated walks) and, many factors against one baro stream, it
+    moved the baro bias instead of the altitude.
+    """
     st = network_streams(rec, start) if st is None else st
-    meas = learned_measurements(st, keyframe_samples(cg.kf_t, rec), model_name, keyframe_hz)
+    ends = keyframe_samples(cg.kf_t, rec)
+    meas = learned_measurements(st, ends, model_name, keyframe_hz)
+    if not cg.learned_vertical and meas.pairs:
+        meas.cov = without_vertical(meas.cov, measurement_up(meas, st, ends))
     return add_measurements(cg, meas, load_calibration(model_name).variance_scale(keyframe_hz))

@@ -146,11 +146,13 @@ def solve_graph(
             sub.add(gtsam.PriorFactorVector(HARD_IRON_KEY, values.atVector(HARD_IRON_KEY), gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
         chunk_values = copy_keys(values, sub.keyVector())
         chunk_stats: dict = {}
-        solved = levenberg_marquardt(sub, chunk_values, config.max_iterations, config.rel_tol, chunk_stats)
+        solved = levenberg_marquardt(
+            sub, chunk_values, config.max_iterations, config.rel_tol, chunk_stats, batched=cg.batches.restrict(indices)
+        )
         chunk_iterations = max(chunk_iterations, chunk_stats["iterations"])
         values.update(solved)
     stats: dict = {}
-    result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol, stats)
+    result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches)
     solution = _solution(cg, result)
     solution.solver = {**stats, "chunk_iterations_max": chunk_iterations}
     if stats["stop"] == "max_iterations":

@@ -71,15 +71,46 @@ def test_baro_step_test_flags_a_door_step_only(seed):
 
 
 @pytest.mark.parametrize("seed", [1, 2])
-def test_bias_jump_test_flags_the_jump_only(seed):
+def test_bias_jump_test_flags_the_jump_only_and_which_sensor_jumped(seed):
     def flags(rec):
         kf = keyframe_times(rec, 10.0)
-        return kf[:-1][gating.bias_jump_intervals(rec.imu, rec.imu2, kf, 6.0, 0.01, 0.16)]
+        jumps = gating.bias_jump_intervals(rec.imu, rec.imu2, kf, 6.0, 0.01, 0.16)
+        return kf[:-1][jumps.gyro], kf[:-1][jumps.accel]
 
-    flagged = flags(rec_with(ImuBiasJump(t_s=15.0), seed=seed))
-    assert len(flagged) >= 1 and np.all(np.abs(flagged - 15.0) <= 0.5)
-    assert len(flags(rec_with(ImuBiasJump(t_s=15.0, accel_mps2=(0.0, 0.0, 0.0), gyro_rads=(0.0, 0.0, 0.02)), seed=seed))) >= 1
-    assert len(flags(rec_with(seed=seed))) == 0
+    for fault, gyro, accel in (
+        (ImuBiasJump(t_s=15.0), True, True),
+        (ImuBiasJump(t_s=15.0, accel_mps2=(0.0, 0.0, 0.0), gyro_rads=(0.0, 0.0, 0.02)), True, False),
+        (ImuBiasJump(stream="imu2", t_s=15.0, accel_mps2=(0.0, 0.3, 0.0), gyro_rads=(0.0, 0.0, 0.0)), False, True),
+    ):
+        g, a = flags(rec_with(fault, seed=seed))
+        for found, expected in ((g, gyro), (a, accel)):
+            assert (len(found) >= 1) == expected
+            assert np.all(np.abs(found - 15.0) <= 0.5)
+    g, a = flags(rec_with(seed=seed))
+    assert len(g) == len(a) == 0
+
+
+def test_bias_jump_test_ignores_the_relative_scale_error_in_fast_turns():
+    """Two gyros with 1 % relative scale error in a 3 s turn at 2 rad/s differ by 0.02 rad/s:
+    a scale error, not a bias jump (the test fits it); a real 0.02 rad/s jump is still found."""
+    from mario_fg.data.recording import ImuStream
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 40.0, 0.005)
+    w = np.zeros((len(t), 3))
+    for t0 in (8.0, 20.0, 31.0):
+        w[(t >= t0) & (t < t0 + 3.0), 2] = 2.0
+    f = np.tile([0.0, 0.0, 9.81], (len(t), 1))
+
+    def imu(gyro):
+        return ImuStream(name="s", t=t, gyro=gyro + rng.normal(0, 2e-3, gyro.shape), accel=f + rng.normal(0, 0.02, f.shape))
+
+    kf = t[::20]
+    jumps = gating.bias_jump_intervals(imu(w), imu(1.01 * w), kf, 6.0, 0.01, 0.16)
+    assert not jumps.any.any()
+    stepped = 1.01 * w + (t >= 25.0)[:, None] * [0.02, 0.0, 0.0]
+    jumps = gating.bias_jump_intervals(imu(w), imu(stepped), kf, 6.0, 0.01, 0.16)
+    assert np.all(np.abs(kf[:-1][jumps.gyro] - 25.0) <= 0.15) and jumps.gyro.any() and not jumps.accel.any()
 
 
 def test_gap_intervals_and_fill_gaps():
