@@ -32,6 +32,7 @@ import numpy as np
 
 from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import Trajectory
+from mario_fg.data.windows import RecordingWindows
 from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
 from mario_fg.graph.config import CLASSICAL, GraphConfig
@@ -183,6 +184,36 @@ def _shipped(name: str, spec: EstimatorSpec) -> str:
 def attitude_source(rec: Recording) -> str:
     """The networks' test-time attitude: the orientation smoother with a magnetometer in the view, else the gyro."""
     return "orient" if rec.mag is not None else "gyro"
+
+
+class SensorViewWindows:
+    """Windows of a long recording (``data.windows``) seen through :func:`sensor_view`."""
+
+    def __init__(self, source: RecordingWindows, spec: EstimatorSpec):
+        self.source, self.spec = source, spec
+        self.imu_t = source.imu_t
+
+    def window(self, t_a: float, t_b: float) -> Recording:
+        return sensor_view(self.source.window(t_a, t_b), self.spec)
+
+
+def estimate_windows(source: RecordingWindows, spec: EstimatorSpec, progress: bool = False) -> Estimate:
+    """Run the classical ``isam2`` / ``fixed-lag`` spec on a recording read window by window (e.g.
+    ``FileWindows(path)``: memory stays flat on hours of data). The start state comes from the first
+    window (its truth only with ``init_from_truth``)."""
+    spec.check()
+    if spec.method != "classical" or spec.smoother == "batch":
+        raise InputError(f"a recording read window by window runs the classical isam2 / fixed-lag smoothers, not {spec.method} {spec.smoother}")
+    from mario_fg.graph.incremental import solve_incremental
+
+    t0 = time.perf_counter()
+    first = source.window(float(source.imu_t[0]), float(source.imu_t[0]) + 1.0)
+    start = initial_state(first if spec.init_from_truth else replace(first, ground_truth=None))
+    timings = {"start": time.perf_counter() - t0}
+    t0 = time.perf_counter()
+    result = solve_incremental(SensorViewWindows(source, spec), _graph_config(spec), spec.smoother, spec.lag_s, progress=progress, start=start)
+    timings["smoother"] = time.perf_counter() - t0
+    return Estimate(result.trajectory, spec, start, timings=timings)
 
 
 def estimate(recording: Recording, spec: EstimatorSpec, progress: bool = False) -> Estimate:

@@ -114,3 +114,24 @@ def test_estimate_reports_stages_and_detections(rec):
     assert {"start", "streams", "graph", "learned", "gait", "solve"} <= set(est.timings)
     assert est.solution is not None and len(est.solution.trajectory) == len(est.trajectory)
     assert "mag_rejected_by_field_gate" in est.detections
+
+
+def test_fixed_lag_from_disk_equals_in_memory_and_reads_no_truth(rec, tmp_path, monkeypatch):
+    from mario_fg.data import h5format
+    from mario_fg.data.h5format import save_recording
+    from mario_fg.data.windows import FileWindows
+    from mario_fg.pipeline import estimate_windows
+
+    path = tmp_path / "rec.h5"
+    save_recording(rec, path)
+    spec = EstimatorSpec("classical", "baro", smoother="fixed-lag", lag_s=2.0)
+    in_memory = estimate(rec, spec).trajectory
+
+    def no_truth(*_a, **_k):
+        raise AssertionError("ground truth read")
+
+    monkeypatch.setattr(h5format, "read_ground_truth", no_truth)
+    from_disk = estimate_windows(FileWindows(path, ground_truth=False), spec).trajectory
+    np.testing.assert_allclose(from_disk.p, in_memory.p, atol=1e-6)  # times round-trip the file as int64 ns
+    with pytest.raises(InputError, match="window by window"):
+        estimate_windows(FileWindows(path, ground_truth=False), EstimatorSpec("graph-fused", "all"))
