@@ -8,18 +8,30 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from mario_fg.errors import InputError
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; rename it onto ``path`` on success.
 
-    On any exception the temporary file is removed and ``path`` is left untouched. The
-    result gets the mode a plain ``open()`` would give (0666 minus the umask), not
-    ``mkstemp``'s private 0600.
+    On any exception (and on SIGTERM / Ctrl-C, which the CLI turns into exceptions) the
+    temporary file is removed and ``path`` is left untouched; concurrent writers each rename
+    a whole file, so the last one wins. The result gets the mode a plain ``open()`` would give
+    (0666 minus the umask), not ``mkstemp``'s private 0600. A target that cannot be written (an
+    existing folder, a read-only or missing folder that cannot be made) is an
+    :class:`InputError` naming it.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    if str(path) == "":
+        raise InputError("output path is empty")
+    if target.is_dir():
+        raise InputError(f"{target}: is a folder, cannot write a file there")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise InputError(f"{target}: cannot write there ({exc.strerror or exc})") from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -27,7 +39,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp_path, 0o666 & ~umask)
-        os.replace(tmp_path, target)
+        try:
+            os.replace(tmp_path, target)
+        except OSError as exc:
+            raise InputError(f"{target}: cannot write there ({exc.strerror or exc})") from None
     finally:
         if tmp_path.exists():
             tmp_path.unlink()

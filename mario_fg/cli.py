@@ -2,16 +2,21 @@
 
 Each subcommand module exposes ``register(subparsers)`` that adds its parser and sets
 ``func`` to a callable taking the parsed ``argparse.Namespace`` and returning an exit code.
-Bad input raises :class:`mario_fg.errors.InputError`, printed here as one line (exit 2).
+Bad input raises :class:`mario_fg.errors.InputError`, printed here as one line (exit 2); so
+are bad input/output paths (:mod:`mario_fg.commands.options`), checked before the command runs.
+Ctrl-C (also while the modules load) exits 130 and SIGTERM/SIGHUP 128 + the signal, both with
+one line and after the temporary outputs are removed (``mario_fg.atomic``).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 import warnings
 
+from mario_fg.commands.options import check_declared_paths
 from mario_fg.errors import InputError
 
 SUBCOMMAND_MODULES: tuple[str, ...] = (
@@ -47,18 +52,51 @@ def _one_line_warnings(command: str) -> None:
     warnings.showwarning = show
 
 
+class Terminated(BaseException):
+    """SIGTERM / SIGHUP as an exception, so that ``finally`` blocks (temporary outputs) run."""
+
+
+def _terminate(signum, _frame) -> None:
+    raise Terminated(signum)
+
+
+def _install_signal_handlers() -> dict:
+    """SIGTERM and SIGHUP raise :class:`Terminated`, SIGINT KeyboardInterrupt; returns the previous handlers."""
+    previous = {}
+    for sig, handler in ((signal.SIGTERM, _terminate), (signal.SIGHUP, _terminate), (signal.SIGINT, signal.default_int_handler)):
+        try:
+            previous[sig] = signal.signal(sig, handler)
+        except (ValueError, OSError):  # not the main thread
+            pass
+    return previous
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    _one_line_warnings(args.command)
+    """Run one subcommand; returns the exit status (2: bad input, 130: Ctrl-C, 143: terminated)."""
+    previous = _install_signal_handlers()
+    prog = "mario-fg"
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        prog = f"mario-fg {args.command}"
+        _one_line_warnings(args.command)
+        check_declared_paths(args)
         return int(args.func(args) or 0)
     except InputError as exc:
-        print(f"mario-fg {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"mario-fg {args.command}: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except Terminated as exc:
+        print(f"{prog}: terminated by signal {exc.args[0]}", file=sys.stderr)
+        return 128 + int(exc.args[0])
+    except BrokenPipeError:
+        sys.stderr.close()  # the reader went away (``mario-fg info ... | head``): nothing left to say
+        return 141
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ import json
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mario_fg.commands.options import declare_paths
 from mario_fg.data import Recording
 from mario_fg.data.load import load_any
 
@@ -76,3 +77,4 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", help="recording: .h5, Aria .vrs, Aria/Nymeria/AEA sequence folder or TLIO folder")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
+    declare_paths(p, inputs=("file",))

@@ -12,6 +12,7 @@ import argparse
 import numpy as np
 
 from mario_fg.atomic import atomic_path
+from mario_fg.commands.options import declare_paths
 from mario_fg.data.broad import load_broad_trial
 from mario_fg.orient import smooth_orientation
 
@@ -44,3 +45,4 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output CSV: t,qw,qx,qy,qz")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     p.set_defaults(func=run)
+    declare_paths(p, inputs=("trial",), outputs=("out",))

@@ -10,21 +10,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
+from pathlib import Path
 
+from mario_fg.commands.options import declare_paths, float_in, non_negative_int, positive_int
 from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
 from mario_fg.sim.config import SCENARIOS, SimConfig
 from mario_fg.sim.faults import FAULT_TYPES, parse_fault
 
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg")
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("simulate", help="simulate a recording (or a benchmark) of a person wearing the glasses")
     p.add_argument("--scenario", default="walk", help=f"activity mix: {', '.join(SCENARIOS)} (default walk)")
-    p.add_argument("--duration", type=float, default=None, help="seconds (default 60; benchmark 600)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--subject", type=int, default=None, help="subject id (default: the seed)")
+    p.add_argument("--duration", type=float_in(1.0, 24 * 3600.0, "s"), default=None, help="seconds, 1 s to 24 h (default 60; benchmark 600)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default 0)")
+    p.add_argument("--subject", type=non_negative_int, default=None, help="subject id (default: the seed)")
     p.add_argument("--noise-free", action="store_true", help="ideal sensors (no noise, bias, offsets, disturbances)")
     p.add_argument(
         "--fault",
@@ -41,22 +44,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--virtual", metavar="MPS_CSV", help="synthesise the sensors along an MPS closed_loop_trajectory.csv"
     )
     p.add_argument("--benchmark", metavar="DIR", help="generate a benchmark (train/val/test split by subject) into DIR")
-    p.add_argument("--subjects", type=int, default=10, help="benchmark: number of subjects (default 10)")
-    p.add_argument("--per-subject", type=int, default=2, help="benchmark: recordings per subject (default 2)")
+    p.add_argument("--subjects", type=positive_int, default=10, help="benchmark: number of subjects (default 10)")
+    p.add_argument("--per-subject", type=positive_int, default=2, help="benchmark: recordings per subject (default 2)")
     p.set_defaults(func=run)
+    declare_paths(p, inputs=("virtual",), outputs=("out", "tum", "plot"), folders=("tlio", "benchmark"))
 
 
 def _check(args: argparse.Namespace) -> None:
     if args.scenario not in SCENARIOS:
         raise InputError(f"unknown scenario {args.scenario!r} (choose from {', '.join(SCENARIOS)})")
-    if args.duration is not None and not (math.isfinite(args.duration) and 1.0 <= args.duration <= 24 * 3600):
-        raise InputError(f"--duration must be between 1 s and 24 h, got {args.duration}")
+    if args.plot and Path(args.plot).suffix.lower() not in PLOT_SUFFIXES:
+        raise InputError(f"--plot {args.plot}: the figure must be {', '.join(PLOT_SUFFIXES)}")
     if args.fault and (args.benchmark or args.virtual):
         raise InputError("--fault is for single simulated recordings (not with --benchmark or --virtual)")
-    if args.benchmark:
-        if args.subjects < 1 or args.per_subject < 1:
-            raise InputError("--subjects and --per-subject must be at least 1")
-    elif not args.out:
+    if not args.benchmark and not args.out:
         raise InputError("--out FILE.h5 is required (or use --benchmark DIR)")
 
 

@@ -27,6 +27,7 @@ import h5py
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mario_fg.data.files import require_input
 from mario_fg.data.recording import GroundTruth, ImuStream, Recording
 from mario_fg.data.validation import validate_recording
 from mario_fg.errors import InputError
@@ -79,25 +80,47 @@ def _read_imu(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise InputError(f"{path}: not a readable HDF5 file ({exc})") from None
 
 
-def load_blackbird(folder: str | os.PathLike, validate: bool = True) -> Recording:
-    """Read one Blackbird sequence folder; one-line :class:`InputError` on missing or malformed files."""
+def _first_stamp_ns(path: Path) -> int:
+    """The first ground-truth timestamp (the recording's time origin), reading nothing else."""
+    require_input(path)
+    with open(path, encoding="utf-8") as f:
+        for lineno, line in enumerate(f, start=1):
+            s = line.strip()
+            if s and not s.startswith("#"):
+                try:
+                    return _stamp_ns(s.split()[0])
+                except ValueError:
+                    raise InputError(f"{path}: line {lineno}: not a number in {s[:60]!r}") from None
+    raise InputError(f"{path}: no poses")
+
+
+def load_blackbird(folder: str | os.PathLike, validate: bool = True, ground_truth: bool = True) -> Recording:
+    """Read one Blackbird sequence folder; one-line :class:`InputError` on missing or malformed files.
+
+    ``ground_truth=False``: no poses are read, only the first ground-truth timestamp (the time
+    origin, so that times match a run with the ground truth).
+    """
     d = Path(folder)
     ts, gyro, accel = _read_imu(d / IMU_FILE)
-    gt_ns, gt = _read_ground_truth(d / GROUND_TRUTH_FILE)
-    start_ns = int(gt_ns[0])
+    if ground_truth:
+        gt_ns, gt = _read_ground_truth(d / GROUND_TRUTH_FILE)
+        start_ns = int(gt_ns[0])
+    else:
+        start_ns = _first_stamp_ns(d / GROUND_TRUTH_FILE)
     whole = np.floor(ts[0])
     imu_ns = np.rint((ts - whole) * 1e9).astype(np.int64) + int(whole) * 1_000_000_000
-    r_W_S = Rotation.from_quat(gt[:, 3:7] / np.linalg.norm(gt[:, 3:7], axis=1, keepdims=True))
     T_B_S = np.eye(4)
     T_B_S[:3, :3] = R_B_S
     rec = Recording(
         imu=ImuStream(name=IMU_NAME, t=(imu_ns - start_ns) * 1e-9, gyro=gyro, accel=accel, T_B_S=T_B_S),
-        ground_truth=GroundTruth(
-            t=(gt_ns - start_ns) * 1e-9, p=gt[:, :3], q=wxyz_from_rotation(r_W_S * Rotation.from_matrix(R_B_S.T)), v=gt[:, 7:10]
-        ),
         start_ns=start_ns,
         metadata={"source": f"blackbird ({d})", "body_frame": "flight frame: +X left, +Y up, +Z forward (S -x, -z, -y)"},
     )
+    if ground_truth:
+        r_W_S = Rotation.from_quat(gt[:, 3:7] / np.linalg.norm(gt[:, 3:7], axis=1, keepdims=True))
+        rec.ground_truth = GroundTruth(
+            t=(gt_ns - start_ns) * 1e-9, p=gt[:, :3], q=wxyz_from_rotation(r_W_S * Rotation.from_matrix(R_B_S.T)), v=gt[:, 7:10]
+        )
     if validate:
         validate_recording(rec, str(d))
     return rec

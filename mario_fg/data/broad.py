@@ -14,6 +14,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from mario_fg.data.files import require_input
 from mario_fg.errors import InputError
 
 _IMU_DATASETS = ("imu_gyr", "imu_acc", "imu_mag")
@@ -33,11 +34,17 @@ class BroadTrial:
     movement: np.ndarray | None
 
 
+def _numeric(f: h5py.File, key: str, p: Path) -> np.ndarray:
+    """Dataset ``key`` as float64; :class:`InputError` when it is a group or not numeric."""
+    obj = f[key]
+    if not isinstance(obj, h5py.Dataset) or not (np.issubdtype(obj.dtype, np.number) or np.issubdtype(obj.dtype, np.bool_)):
+        raise InputError(f"{p}: {key} must be a numeric dataset")
+    return np.asarray(obj[()], dtype=np.float64)
+
+
 def load_broad_trial(path: str | os.PathLike) -> BroadTrial:
     """Read a BROAD trial; raises :class:`InputError` (one line) on a missing or malformed file."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
+    p = require_input(path)
     try:
         f = h5py.File(p, "r")
     except OSError as exc:
@@ -48,10 +55,14 @@ def load_broad_trial(path: str | os.PathLike) -> BroadTrial:
             raise InputError(f"{p}: not a BROAD trial, missing dataset(s) {', '.join(missing)}")
         if "sampling_rate" not in f.attrs:
             raise InputError(f"{p}: not a BROAD trial, missing attribute sampling_rate")
-        rate = float(np.asarray(f.attrs["sampling_rate"]))
-        arrays = {k: np.asarray(f[k][()], dtype=np.float64) for k in _IMU_DATASETS}
-        opt = np.asarray(f["opt_quat"][()], dtype=np.float64) if "opt_quat" in f else None
-        mov = np.asarray(f["movement"][()], dtype=bool) if "movement" in f else None
+        value = f.attrs["sampling_rate"]
+        try:
+            rate = float(np.asarray(value).item())
+        except (TypeError, ValueError):
+            raise InputError(f"{p}: sampling_rate must be one number in Hz, got {value!r:.40}") from None
+        arrays = {k: _numeric(f, k, p) for k in _IMU_DATASETS}
+        opt = _numeric(f, "opt_quat", p) if "opt_quat" in f else None
+        mov = _numeric(f, "movement", p).astype(bool) if "movement" in f else None
     if not (np.isfinite(rate) and rate > 0):
         raise InputError(f"{p}: sampling_rate must be positive, got {rate}")
     n = len(arrays["imu_gyr"])

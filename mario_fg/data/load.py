@@ -21,6 +21,7 @@ from pathlib import Path
 from mario_fg.data.blackbird import GROUND_TRUTH_FILE as BLACKBIRD_GT_FILE
 from mario_fg.data.blackbird import IMU_FILE as BLACKBIRD_IMU_FILE
 from mario_fg.data.blackbird import load_blackbird
+from mario_fg.data.files import require_input
 from mario_fg.data.h5format import load_recording
 from mario_fg.data.mps import find_mps_files
 from mario_fg.data.recording import Recording
@@ -56,30 +57,38 @@ def find_sequence_vrs(folder: str | os.PathLike) -> Path:
     raise InputError(f"{d}: not a recording folder (no VRS, TLIO imu0_resampled.npy or mario-fg .h5 found)")
 
 
-def load_any(path: str | os.PathLike, validate: bool = True) -> Recording:
-    """Read any supported recording (see the module docstring); one-line :class:`InputError` on failure."""
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: file not found")
+def load_any(path: str | os.PathLike, validate: bool = True, ground_truth: bool = True) -> Recording:
+    """Read any supported recording (see the module docstring); one-line :class:`InputError` on failure.
+
+    ``ground_truth=False`` reads no ground truth at all (what an estimator must do): an HDF5
+    recording's ``/ground_truth`` group is not opened, an Aria recording's MPS files are not
+    read, a Blackbird sequence reads only the first timestamp of its ground-truth file (the
+    recording's time origin). A TLIO folder stores its IMU rotated into the world with the
+    ground-truth attitude, so the loader needs that attitude to rotate it back; only the
+    ground-truth positions and velocities are left out there.
+    """
+    p = require_input(path, folder=True)
     if p.is_dir():
         if is_tlio_folder(p):
             rec = recording_from_tlio(load_tlio(p))
+            if not ground_truth:
+                rec.ground_truth = None
             if validate:
                 validate_recording(rec, str(p))
             return rec
         if (p / BLACKBIRD_IMU_FILE).is_file() and (p / BLACKBIRD_GT_FILE).is_file():
-            return load_blackbird(p, validate=validate)
+            return load_blackbird(p, validate=validate, ground_truth=ground_truth)
         vrs = find_sequence_vrs(p)
-        return _load_vrs(vrs, validate)
+        return _load_vrs(vrs, validate, ground_truth)
     suffix = p.suffix.lower()
     if suffix == VRS_SUFFIX:
-        return _load_vrs(p, validate)
+        return _load_vrs(p, validate, ground_truth)
     if suffix in RECORDING_SUFFIXES:
-        return load_recording(p, validate=validate)
+        return load_recording(p, validate=validate, ground_truth=ground_truth)
     raise InputError(f"{p}: unknown recording type '{suffix}' (expected .h5, .vrs, an Aria sequence or a TLIO folder)")
 
 
-def _load_vrs(vrs: Path, validate: bool) -> Recording:
+def _load_vrs(vrs: Path, validate: bool, ground_truth: bool = True) -> Recording:
     from mario_fg.data.aria import load_vrs
 
-    return load_vrs(vrs, validate=validate)
+    return load_vrs(vrs, ground_truth="closed_loop" if ground_truth else "none", validate=validate)

@@ -11,8 +11,16 @@ estimate run and say, one line per finding (``source: stream 'x': ...``), what w
 * clock span: an aux stream starting or ending more than ``SPAN_TOLERANCE_S`` away from the
   primary IMU (a clock offset or a cut), or not overlapping it at all;
 * second-IMU clock offset beyond the +-``IMU2_COMPENSATED_S`` that the graph estimates
-  itself (``preprocess.time_offset``): a coarse cross-correlation of the two gyros' body-frame
-  rates over ``CLOCK_CHECK_S`` of their overlap, on a ``CLOCK_GRID_HZ`` grid.
+  itself (``preprocess.time_offset`` with ``GraphConfig.imu2_max_offset_s``): a coarse
+  cross-correlation of the two gyros' body-frame rates over ``CLOCK_CHECK_S`` of their
+  overlap, on a ``CLOCK_GRID_HZ`` grid;
+* stuck axis: one IMU axis repeating the very same value for ``STUCK_MIN_S`` or longer while
+  another axis of that sensor moves (real sensor noise never repeats a value that long).
+
+Two helpers for :mod:`mario_fg.data.validation`: :func:`repair_spikes` (isolated samples beyond
+any sensor's range, ``SAMPLE_LIMITS``, are replaced by their neighbours with a warning; more
+than ``MAX_SPIKES`` or a run longer than ``MAX_SPIKE_RUN`` samples is a refusal) and
+:func:`gyro_tilt_ratio` (the gyro's rate against the tilt rate the accelerometer sees).
 """
 
 from __future__ import annotations
@@ -20,8 +28,9 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
-from mario_fg.data.recording import ImuStream, Recording
+from mario_fg.data.recording import BaroStream, ImuStream, MagStream, Recording, require
 
 GAP_STEPS = 5.0
 MIN_GAP_S = 0.05
@@ -29,7 +38,29 @@ SATURATION_MIN_SAMPLES = 5
 SATURATION_LEVEL = {"accel": 1.5 * 9.81, "gyro": 5.0}
 """Smallest |extreme| (m/s^2, rad/s) taken as a sensor range limit rather than a motion peak."""
 SPAN_TOLERANCE_S = 1.0
-IMU2_COMPENSATED_S = 0.02
+IMU2_COMPENSATED_S = 0.1
+"""Second-IMU clock offsets the graph removes itself (``graph.config.GraphConfig.imu2_max_offset_s``)."""
+STUCK_MIN_S = 0.5
+SAMPLE_LIMITS: dict[str, tuple[float, float]] = {
+    "accel": (-400.0, 400.0),
+    "gyro": (-70.0, 70.0),
+    "field": (-5000.0, 5000.0),
+    "pressure": (1_000.0, 200_000.0),
+}
+"""Per-sample (per-axis) plausibility limits: m/s^2 (about 41 g), rad/s (about 4000 deg/s), uT, Pa.
+Beyond the range of any MEMS sensor: such a sample is a glitch or a flipped bit, not motion."""
+MAX_SPIKES = 10
+MAX_SPIKE_FRACTION = 1e-3
+MAX_SPIKE_RUN = 5
+TILT_GRID_HZ = 20.0
+TILT_SMOOTH_S = 0.5
+TILT_STATIC_TOL = 1.5
+TILT_MIN_RATE = 0.1
+GYRO_TILT_RATIO_MAX = 8.0
+"""A gyro/tilt rate ratio above this is a gyro in deg/s. Measured (``TILT_SMOOTH_S`` 0.5 s): head motion
+in rad/s 0.18-0.98 (simulated walk/stairs/office/mixed, BROAD), the same in deg/s 10.4-26; a quadrotor
+(Blackbird, rad/s) 5.7-6.0: its thrust keeps the specific force along the body axis, so tilt is hidden."""
+TILT_MIN_STEPS = 50
 CLOCK_CHECK_S = 30.0
 CLOCK_GRID_HZ = 100.0
 CLOCK_MAX_LAG_S = 1.0
@@ -136,7 +167,7 @@ def warn_imu2_clock(rec: Recording, source: str) -> None:
         _warn(
             source,
             rec.imu2.name,
-            f"clock offset of about {offset:+.2f} s from the primary IMU (the graph compensates only "
+            f"clock offset of about {offset:+.2f} s from the primary IMU (the graph searches only "
             f"+-{IMU2_COMPENSATED_S * 1e3:.0f} ms): fix its timestamps",
         )
 
@@ -150,5 +181,119 @@ def warn_degraded(rec: Recording, source: str = "recording") -> None:
             warn_span(s.t, ref, source, s.name or role)
         if isinstance(s, ImuStream):
             warn_saturation(s, source)
+            warn_stuck(s, source)
     if rec.imu2 is not None:
         warn_imu2_clock(rec, source)
+
+
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(start, stop) indices of the runs of True in a 1-D boolean array."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
+def warn_stuck(s: ImuStream, source: str) -> None:
+    """Warn about an IMU axis that repeats one value for ``STUCK_MIN_S`` while another axis moves."""
+    if len(s.t) < 3:
+        return
+    for name in ("accel", "gyro"):
+        x = getattr(s, name)
+        same = x[1:] == x[:-1]
+        for axis in range(3):
+            starts, stops = _runs(same[:, axis])
+            if not len(starts):
+                continue
+            spans = s.t[stops] - s.t[starts]
+            k = int(np.argmax(spans))
+            if spans[k] < STUCK_MIN_S:
+                continue
+            a, b = int(starts[k]), int(stops[k]) + 1
+            others = [j for j in range(3) if j != axis]
+            if not np.any(np.ptp(x[a:b][:, others], axis=0) > 0):
+                continue  # the whole sensor is still (noise-free data): not one stuck axis
+            unit = "m/s^2" if name == "accel" else "rad/s"
+            _warn(
+                source,
+                s.name,
+                f"{name} axis {'xyz'[axis]} stuck at {x[a, axis]:+.6g} {unit} for {spans[k]:.2f} s from t = {s.t[a]:.3f} s "
+                "while the other axes move (stuck sensor?): the estimate is wrong there; cut that interval out",
+            )
+
+
+def repair_spikes(s: ImuStream | MagStream | BaroStream, source: str, role: str) -> None:
+    """Replace isolated samples beyond ``SAMPLE_LIMITS`` by linear interpolation of their neighbours (warns).
+
+    :class:`InputError` when there are more than ``MAX_SPIKES`` (or ``MAX_SPIKE_FRACTION`` of
+    the samples) or a run longer than ``MAX_SPIKE_RUN``: that is a sensor fault, not a glitch.
+    """
+    stream = s.name or role
+    for name in ("accel", "gyro", "field", "pressure"):
+        x = getattr(s, name, None)
+        if x is None:
+            continue
+        lo, hi = SAMPLE_LIMITS[name]
+        bad = (x < lo) | (x > hi)
+        if bad.ndim > 1:
+            bad = bad.any(axis=1)
+        count = int(np.count_nonzero(bad))
+        if count == 0:
+            continue
+        first = int(np.flatnonzero(bad)[0])
+        starts, stops = _runs(bad)
+        longest = int(np.max(stops - starts))
+        where = f"first at sample {first} (t = {s.t[first]:.3f} s, {np.ravel(x[first])[np.argmax(np.abs(np.ravel(x[first])))]:.4g})"
+        limit = max(MAX_SPIKES, int(MAX_SPIKE_FRACTION * len(s.t)))
+        require(
+            count <= limit and longest <= MAX_SPIKE_RUN and count < len(s.t),
+            source,
+            stream,
+            f"'{name}' has {count} samples outside [{lo:g}, {hi:g}], {where}, longest run {longest}: "
+            "beyond any sensor's range (a sensor fault or wrong units)",
+        )
+        good = ~bad
+        fixed = np.array(x, dtype=np.float64, copy=True)
+        if fixed.ndim == 1:
+            fixed[bad] = np.interp(s.t[bad], s.t[good], x[good])
+        else:
+            for k in range(fixed.shape[1]):
+                fixed[bad, k] = np.interp(s.t[bad], s.t[good], x[good, k])
+        setattr(s, name, fixed)
+        _warn(source, stream, f"'{name}': {count} sample(s) outside [{lo:g}, {hi:g}], {where}: replaced by their neighbours (glitch or flipped bit?)")
+
+
+def gyro_tilt_ratio(s: ImuStream) -> float | None:
+    """How many times faster the gyro says the sensor tilts than its accelerometer does (RMS ratio).
+
+    A world-fixed vector seen in the sensor frame turns as du/dt = -w x u, so the direction g of
+    the low-passed specific force (where its norm is within ``TILT_STATIC_TOL`` of g) changes at
+    |g_k x g_k+1| / dt = |w_perp|, the gyro rate across g (turns about gravity do not tilt).
+    Linear acceleration and noise only add to the accelerometer's side, so a gyro in rad/s gives
+    a ratio below 1 on head motion (``GYRO_TILT_RATIO_MAX`` has the figures) and one in deg/s
+    about 57 times more. None when shorter than 5 s, with fewer than ``TILT_MIN_STEPS`` quasi-static
+    steps, or when the gyro's tilt rate is under ``TILT_MIN_RATE`` (as given) after removing its
+    median (the bias).
+    """
+    t = s.t
+    if len(t) < 3 or t[-1] - t[0] < 5.0:
+        return None
+    width = max(int(round(TILT_SMOOTH_S * s.rate_hz)), 1)
+    grid = np.arange(t[0] + TILT_SMOOTH_S, t[-1] - TILT_SMOOTH_S, 1.0 / TILT_GRID_HZ)
+    cols = []
+    for x in (s.accel, s.gyro - np.median(s.gyro, axis=0)):
+        smooth = uniform_filter1d(np.asarray(x, dtype=np.float64), width, axis=0, mode="nearest")
+        cols.append(np.column_stack([np.interp(grid, t, smooth[:, k]) for k in range(3)]))
+    a, w = cols
+    norm = np.linalg.norm(a, axis=1)
+    g = a / np.maximum(norm, 1e-9)[:, None]
+    static = np.abs(norm - 9.81) < TILT_STATIC_TOL
+    ok = static[:-1] & static[1:]
+    if np.count_nonzero(ok) < TILT_MIN_STEPS:
+        return None
+    tilt = np.linalg.norm(np.cross(g[:-1], g[1:])[ok], axis=1) * TILT_GRID_HZ
+    wm = 0.5 * (w[:-1] + w[1:])[ok]
+    gk = g[:-1][ok]
+    perp = np.linalg.norm(wm - np.sum(wm * gk, axis=1, keepdims=True) * gk, axis=1)
+    rate_gyro, rate_tilt = float(np.sqrt(np.mean(perp**2))), float(np.sqrt(np.mean(tilt**2)))
+    if rate_gyro < TILT_MIN_RATE or rate_tilt <= 0:
+        return None
+    return rate_gyro / rate_tilt

@@ -25,6 +25,7 @@ from scipy.interpolate import interp1d
 from scipy.spatial.transform import Rotation, Slerp
 
 from mario_fg.atomic import atomic_path, write_text_atomic
+from mario_fg.data.files import require_input
 from mario_fg.data.recording import GroundTruth, ImuStream, Recording
 from mario_fg.errors import InputError
 from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
@@ -137,24 +138,41 @@ def export_tlio(rec: Recording, folder: str | os.PathLike, rate_hz: float = 200.
 def load_tlio(folder: str | os.PathLike) -> TlioSequence:
     """Read a TLIO sequence folder; :class:`InputError` (one line) when files are missing or malformed."""
     d = Path(folder)
-    npy = d / "imu0_resampled.npy"
-    if not npy.is_file():
-        raise InputError(f"{npy}: file not found")
+    npy = require_input(d / "imu0_resampled.npy")
     try:
         a = np.load(npy)
     except (OSError, ValueError, EOFError) as exc:
-        raise InputError(f"{npy}: not a readable .npy file ({exc})") from None
-    if a.ndim != 2 or a.shape[1] != 17:
-        raise InputError(f"{npy}: expected an (N, 17) array, got {a.shape}")
+        raise InputError(f"{npy}: not a readable .npy file ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+    if not isinstance(a, np.ndarray) or a.ndim != 2 or a.shape[1] != 17:
+        raise InputError(f"{npy}: expected an (N, 17) array, got {getattr(a, 'shape', type(a).__name__)}")
+    if not np.issubdtype(a.dtype, np.number):
+        raise InputError(f"{npy}: expected numbers, got dtype {a.dtype}")
+    a = a.astype(np.float64)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        name = next(n for n, lo, hi in _column_spans() if lo <= col < hi)
+        raise InputError(f"{npy}: {name} has {int(bad.any(axis=1).sum())} rows with NaN or Inf, first at row {row}")
     if len(a) < 2 or not np.all(np.diff(a[:, 0]) > 0):
         raise InputError(f"{npy}: ts_us must hold at least 2 strictly increasing timestamps")
+    _check_ts_us(npy, a[:, 0])
+    qn = np.linalg.norm(a[:, 7:11], axis=1)
+    off = np.abs(qn - 1.0) > QUATERNION_NORM_TOLERANCE
+    if off.any():
+        row = int(np.flatnonzero(off)[0])
+        raise InputError(f"{npy}: qxyzw_World_Device is not a unit quaternion in {int(off.sum())} rows (first: row {row}, norm {qn[row]:.4g})")
     calib_path = d / "calibration.json"
     calib = {}
-    if calib_path.is_file():
+    if calib_path.exists():
+        require_input(calib_path)
         try:
             calib = json.loads(calib_path.read_text(encoding="utf-8"))
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise InputError(f"{calib_path}: not valid JSON ({exc.__class__.__name__})") from None
+        if not isinstance(calib, dict):
+            raise InputError(f"{calib_path}: calibration must be a JSON object, got {type(calib).__name__}")
+        if "T_B_Device" in calib:
+            _calibration_extrinsic(calib, str(calib_path))
     return TlioSequence(
         ts_us=a[:, 0],
         gyro_w=a[:, 1:4],
@@ -166,6 +184,53 @@ def load_tlio(folder: str | os.PathLike) -> TlioSequence:
     )
 
 
+QUATERNION_NORM_TOLERANCE = 1e-2
+"""Largest deviation of |q| from 1 accepted in ``imu0_resampled.npy`` (rounding in other writers)."""
+TLIO_RATE_RANGE_HZ = (10.0, 20_000.0)
+
+
+def _column_spans() -> list[tuple[str, int, int]]:
+    spans, lo = [], 0
+    for name, width in TLIO_COLUMNS:
+        spans.append((name, lo, lo + width))
+        lo += width
+    return spans
+
+
+def _check_ts_us(npy: Path, ts: np.ndarray) -> None:
+    """``ts_us`` must be microseconds: a median step giving an IMU rate in ``TLIO_RATE_RANGE_HZ``."""
+    step = float(np.median(np.diff(ts)))
+    rate = 1e6 / step
+    lo, hi = TLIO_RATE_RANGE_HZ
+    if lo <= rate <= hi:
+        return
+    hint = ""
+    if lo <= rate / 1e6 <= hi:
+        hint = ": in seconds? multiply by 1e6"
+    elif lo <= rate / 1e3 <= hi:
+        hint = ": in milliseconds? multiply by 1000"
+    elif lo <= rate * 1e3 <= hi:
+        hint = ": in nanoseconds? divide by 1000"
+    raise InputError(f"{npy}: ts_us median step {step:.4g} gives a {rate:.4g} Hz IMU (expected {lo:g}-{hi:g} Hz){hint}")
+
+
+def _calibration_extrinsic(calib: dict, source: str) -> np.ndarray:
+    """``calib["T_B_Device"]`` (identity when absent) as a checked 4x4 rigid transform."""
+    value = calib.get("T_B_Device", None)
+    if value is None:
+        return np.eye(4)
+    try:
+        T = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{source}: T_B_Device is not a 4x4 matrix of numbers") from None
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise InputError(f"{source}: T_B_Device must be a finite 4x4 matrix, got shape {T.shape}")
+    R = T[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) <= 0 or not np.allclose(T[3], [0, 0, 0, 1]):
+        raise InputError(f"{source}: T_B_Device is not a rigid transform (rotation and [0 0 0 1] last row)")
+    return T
+
+
 def recording_from_tlio(seq: TlioSequence, name: str = "imu0") -> Recording:
     """A :class:`Recording` from a TLIO sequence: the IMU back in its sensor frame S, ground truth of B.
 
@@ -174,9 +239,7 @@ def recording_from_tlio(seq: TlioSequence, name: str = "imu0") -> Recording:
     R_W_S (TLIO stores them rotated into W); B pose: T_W_B = T_W_S T_B_S⁻¹,
     v_B = v_S − R_W_B (ω_B × t_B_S).
     """
-    T_B_S = np.asarray(seq.calibration.get("T_B_Device", np.eye(4)), dtype=np.float64)
-    if T_B_S.shape != (4, 4):
-        raise InputError(f"TLIO calibration: T_B_Device has shape {T_B_S.shape}, expected (4, 4)")
+    T_B_S = _calibration_extrinsic(seq.calibration, "TLIO calibration")
     start_ns = int(np.rint(seq.ts_us[0] * 1e3))
     t = (seq.ts_us - seq.ts_us[0]) * 1e-6
     r_ws = Rotation.from_quat(seq.q_xyzw)
@@ -186,7 +249,8 @@ def recording_from_tlio(seq: TlioSequence, name: str = "imu0") -> Recording:
     r_wb = r_ws * Rotation.from_matrix(R_B_S).inv()
     p_b = seq.p - r_wb.apply(r)
     v_b = seq.v - r_wb.apply(np.cross(gyro @ R_B_S.T, r))
-    imu = ImuStream(name=str(seq.calibration.get("imu", name)), t=t, gyro=gyro, accel=accel, T_B_S=T_B_S)
+    imu_name = seq.calibration.get("imu", name)
+    imu = ImuStream(name=imu_name if isinstance(imu_name, str) else name, t=t, gyro=gyro, accel=accel, T_B_S=T_B_S)
     gt = GroundTruth(t=t.copy(), p=p_b, q=wxyz_from_rotation(r_wb), v=v_b)
     return Recording(
         imu=imu, ground_truth=gt, start_ns=start_ns, metadata={"source": "tlio", "calibration": seq.calibration}

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mario_fg.atomic import atomic_path
+from mario_fg.data.files import require_input
 from mario_fg.errors import InputError
 
 CSV_POSE_COLUMNS = ("t", "px", "py", "pz", "qw", "qx", "qy", "qz")
@@ -76,11 +77,10 @@ def _parse_rows(path: Path, text: str, delimiter: str | None) -> np.ndarray:
 
 
 def _read_text(path: str | os.PathLike) -> tuple[Path, str]:
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: file not found")
+    """The text of ``path`` (UTF-8; a leading byte-order mark is dropped)."""
+    p = require_input(path)
     try:
-        return p, p.read_text(encoding="utf-8")
+        return p, p.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{p}: unreadable ({exc.__class__.__name__})") from None
 

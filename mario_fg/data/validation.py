@@ -1,16 +1,26 @@
-"""Content checks on a :class:`Recording`: shapes, monotonic time, finite values, units.
+"""Content checks on a :class:`Recording`: shapes, monotonic time, finite values, units, rates, gaps.
 
 Unit checks are on medians, so they catch whole-stream unit mistakes (hPa instead of Pa,
 Tesla or Gauss instead of microtesla, deg/s instead of rad/s, g instead of m/s^2) without
-tripping on short transients.
+tripping on short transients. A gyro in deg/s on a slow recording (median under
+``GYRO_MEDIAN_MAX`` even in deg/s) is caught by comparing the gyro with the tilt rate the
+accelerometer sees (:func:`mario_fg.data.quality.gyro_tilt_ratio`).
+
+The primary IMU must pass every check (it is the estimate); a second IMU, magnetometer or
+barometer that fails one is left out with a warning naming the problem (the estimate runs
+on the other streams). Isolated samples beyond any sensor's range (a flipped bit, a glitch)
+are replaced by their neighbours with a warning (:func:`mario_fg.data.quality.repair_spikes`).
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
-from mario_fg.data.quality import warn_degraded
+from mario_fg.data.quality import GYRO_TILT_RATIO_MAX, gyro_tilt_ratio, repair_spikes, warn_degraded
 from mario_fg.data.recording import BaroStream, GroundTruth, ImuStream, MagStream, Recording, require
+from mario_fg.errors import InputError
 
 GRAVITY = 9.81
 ACCEL_NORM_RANGE = (4.0, 20.0)
@@ -21,6 +31,10 @@ MAG_NORM_RANGE = (5.0, 500.0)
 """Median |field| in uT: Earth is 25-65 uT; indoor disturbances and hard iron add some."""
 PRESSURE_RANGE = (30_000.0, 110_000.0)
 """Median pressure in Pa: from about 9 km altitude to below sea level."""
+IMU_RATE_RANGE_HZ = (10.0, 20_000.0)
+"""Nominal IMU rate (from the median step): outside it the timestamps are in the wrong unit."""
+MAX_IMU_GAP_S = 10.0
+"""Longest primary-IMU gap estimated through; a longer one is refused (split the recording there)."""
 
 
 def check_times(t: np.ndarray, source: str, stream: str) -> None:
@@ -59,20 +73,66 @@ def check_extrinsic(T: np.ndarray, source: str, stream: str) -> None:
     require(np.allclose(T[3], [0, 0, 0, 1]), source, stream, "T_B_S last row must be [0 0 0 1]")
 
 
+def check_noise(values: dict[str, float | None], source: str, stream: str) -> None:
+    """Noise parameters (densities, random walks, standard deviations) must be finite and positive."""
+    for key, value in values.items():
+        if value is not None:
+            require(bool(np.isfinite(value) and value > 0), source, stream, f"{key} must be a finite positive number, got {value:g}")
+
+
+def check_imu_rate(t: np.ndarray, source: str, stream: str) -> None:
+    """The nominal IMU rate must be plausible (else the timestamps are in the wrong unit)."""
+    rate = float(1.0 / np.median(np.diff(t)))
+    lo, hi = IMU_RATE_RANGE_HZ
+    hint = ""
+    if rate < lo and lo <= rate * 1000 <= hi:
+        hint = ": timestamps 1000x too large? (t_ns must be nanoseconds)"
+    elif rate > hi and lo <= rate / 1000 <= hi:
+        hint = ": timestamps 1000x too small? (t_ns must be nanoseconds)"
+    require(lo <= rate <= hi, source, stream, f"rate {rate:.4g} Hz is implausible for an IMU (expected {lo:g}-{hi:g} Hz){hint}")
+
+
+def check_imu_gaps(t: np.ndarray, source: str, stream: str) -> None:
+    """No primary-IMU gap may be longer than ``MAX_IMU_GAP_S`` (nothing integrates across an hour)."""
+    dt = np.diff(t)
+    i = int(np.argmax(dt))
+    require(
+        dt[i] <= MAX_IMU_GAP_S,
+        source,
+        stream,
+        f"gap of {dt[i]:.6g} s at t = {t[i]:.3f} s, longer than {MAX_IMU_GAP_S:g} s: the IMU cannot be integrated "
+        "across it (split the recording there and estimate each part)",
+    )
+
+
 def validate_imu(s: ImuStream, source: str, role: str) -> None:
     stream = s.name or role
     check_times(s.t, source, stream)
+    require(len(s.t) >= 2, source, stream, f"{len(s.t)} sample(s): an IMU stream needs at least 2")
     check_values("gyro", s.gyro, len(s.t), 3, source, stream)
     check_values("accel", s.accel, len(s.t), 3, source, stream)
     if s.temperature is not None:
         check_values("temperature", s.temperature, len(s.t), None, source, stream)
     check_extrinsic(s.T_B_S, source, stream)
+    if s.noise is not None:
+        check_noise(vars(s.noise), source, stream)
+    check_imu_rate(s.t, source, stream)
+    require(bool(np.any(s.gyro) or np.any(s.accel)), source, stream, "every gyro and accel sample is zero (a dead or unconnected sensor)")
+    require(bool(np.any(s.accel)), source, stream, "every accel sample is zero (a dead accelerometer)")
     acc = float(np.median(np.linalg.norm(s.accel, axis=1)))
     lo, hi = ACCEL_NORM_RANGE
-    hint = " (in g? multiply by 9.81)" if acc < lo else ""
+    hint = " (in g? multiply by 9.81)" if 0.4 <= acc <= 2.0 else ""
     require(lo <= acc <= hi, source, stream, f"median |accel| {acc:.3g} m/s^2 is not near g{hint}")
     gyr = float(np.median(np.linalg.norm(s.gyro, axis=1)))
-    require(gyr <= GYRO_MEDIAN_MAX, source, stream, f"median |gyro| {gyr:.3g} rad/s is implausible (in deg/s?)")
+    require(gyr <= GYRO_MEDIAN_MAX, source, stream, f"median |gyro| {gyr:.3g} rad/s is implausible (in deg/s? multiply by pi/180)")
+    ratio = gyro_tilt_ratio(s)
+    require(
+        ratio is None or ratio <= GYRO_TILT_RATIO_MAX,
+        source,
+        stream,
+        f"the gyro says the sensor tilts {ratio or 0:.3g}x faster than the accelerometer sees it tilt (rad/s gives under 1): "
+        "gyro in deg/s? multiply by pi/180",
+    )
 
 
 def validate_mag(s: MagStream, source: str) -> None:
@@ -80,6 +140,8 @@ def validate_mag(s: MagStream, source: str) -> None:
     check_times(s.t, source, stream)
     check_values("field", s.field, len(s.t), 3, source, stream)
     check_extrinsic(s.T_B_S, source, stream)
+    check_noise({"noise_std": s.noise_std}, source, stream)
+    require(bool(np.any(s.field)), source, stream, "every field sample is zero (a dead or unconnected sensor)")
     b = float(np.median(np.linalg.norm(s.field, axis=1)))
     lo, hi = MAG_NORM_RANGE
     hint = ""
@@ -96,6 +158,8 @@ def validate_baro(s: BaroStream, source: str) -> None:
     check_values("pressure", s.pressure, len(s.t), None, source, stream)
     if s.temperature is not None:
         check_values("temperature", s.temperature, len(s.t), None, source, stream)
+    check_noise({"noise_std": s.noise_std}, source, stream)
+    require(bool(np.any(s.pressure)), source, stream, "every pressure sample is zero (a dead or unconnected sensor)")
     p = float(np.median(s.pressure))
     lo, hi = PRESSURE_RANGE
     hint = ""
@@ -132,20 +196,39 @@ def validate_ground_truth(gt: GroundTruth, source: str) -> None:
         require(bool(finite), source, stream, "joint positions or rotations contain NaN or Inf")
 
 
-def validate_recording(rec: Recording, source: str = "recording", warn: bool = True) -> None:
-    """Validate every stream of ``rec``; the first problem raises :class:`InputError`.
+AUX_VALIDATORS = {
+    "imu2": lambda s, source: validate_imu(s, source, "imu2"),
+    "mag": validate_mag,
+    "baro": validate_baro,
+}
 
-    A recording that passes is then checked for gaps, clipping and clock offsets, which
-    only warn (:func:`mario_fg.data.quality.warn_degraded`; skipped with ``warn=False``).
+
+def validate_recording(rec: Recording, source: str = "recording", warn: bool = True) -> None:
+    """Validate every stream of ``rec``; modifies ``rec`` in place as follows.
+
+    The primary IMU and the ground truth must pass (else :class:`InputError`, one line). A
+    second IMU, magnetometer or barometer that fails is removed from ``rec`` with a warning that
+    gives the reason. Isolated samples beyond any sensor's range are repaired with a warning
+    (:func:`mario_fg.data.quality.repair_spikes`; too many of them is an :class:`InputError`).
+    The primary IMU may have no gap over ``MAX_IMU_GAP_S``. A recording that passes is then
+    checked for gaps, clipping, stuck axes and clock offsets, which only warn
+    (:func:`mario_fg.data.quality.warn_degraded`; skipped with ``warn=False``).
     """
     validate_imu(rec.imu, source, "imu")
-    if rec.imu2 is not None:
-        validate_imu(rec.imu2, source, "imu2")
-    if rec.mag is not None:
-        validate_mag(rec.mag, source)
-    if rec.baro is not None:
-        validate_baro(rec.baro, source)
+    check_imu_gaps(rec.imu.t, source, rec.imu.name or "imu")
+    repair_spikes(rec.imu, source, "imu")
+    for role, check in AUX_VALIDATORS.items():
+        s = getattr(rec, role)
+        if s is None:
+            continue
+        try:
+            check(s, source)
+            repair_spikes(s, source, role)
+        except InputError as exc:
+            warnings.warn(f"{exc}: left out (fix the stream to use it)", stacklevel=2)
+            setattr(rec, role, None)
     if rec.ground_truth is not None:
         validate_ground_truth(rec.ground_truth, source)
     if warn:
         warn_degraded(rec, source)
+

@@ -9,6 +9,7 @@ here each category goes through ``mario_fg.cli.main`` once.
 from __future__ import annotations
 
 import copy
+import json
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +26,17 @@ ARIA_VRS = "aria/gen1_aea_recording/recording.vrs"
 
 
 def _cli(capsys, *args) -> tuple[int, str]:
-    code = main([str(a) for a in args])
-    return code, capsys.readouterr().err
+    return _run(capsys, *args)[::2]
+
+
+def _run(capsys, *args) -> tuple[int, str, str]:
+    """Exit status, stdout and stderr of ``mario-fg ARGS`` (argparse's own refusals give status 2)."""
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 def _refused(capsys, message: str, *args) -> None:
@@ -100,48 +110,66 @@ def test_truncated_and_corrupt_vrs(tmp_path, capsys, shared_data):
     _refused(capsys, "empty.vrs: not a readable Aria VRS file", "estimate", tmp_path / "empty.vrs", "--out", tmp_path / "o.tum")
     # VRS is built to survive a cut: the records before it load, so the estimate is refused only for being too short
     (tmp_path / "cut.vrs").write_bytes((shared_data / ARIA_VRS).read_bytes()[:200_000])
-    _refused(capsys, "too short for the classical graph", "estimate", tmp_path / "cut.vrs", "--out", tmp_path / "o.tum")
+    _refused(capsys, "shorter than one keyframe interval", "estimate", tmp_path / "cut.vrs", "--out", tmp_path / "o.tum")
     assert not (tmp_path / "o.tum").exists()
 
 
 # ---- content: units, timestamps, non-finite values -----------------------------------
 
 
-@pytest.mark.parametrize(
-    ("edit", "message"),
-    [
-        (lambda r: setattr(r.baro, "pressure", r.baro.pressure / 100), "stream 'baro0': median pressure 1010 is not in the pascal range (in hPa? multiply by 100)"),
-        (lambda r: setattr(r.baro, "pressure", r.baro.pressure / 1000), "(in kPa? multiply by 1000)"),
-        (lambda r: setattr(r.mag, "field", r.mag.field * 1e-6), "stream 'mag0': median |field| 4.6e-05 is not in the microtesla range (in Tesla? multiply by 1e6)"),
-        (lambda r: setattr(r.mag, "field", r.mag.field / 100), "(in Gauss? multiply by 100)"),
-        (lambda r: setattr(r.imu, "gyro", np.degrees(r.imu.gyro) + 20), "stream 'imu-right': median |gyro|"),
-        (lambda r: setattr(r.imu2, "accel", r.imu2.accel / 9.81), "stream 'imu-left': median |accel| 1 m/s^2 is not near g (in g? multiply by 9.81)"),
-    ],
-)
-def test_wrong_units_are_refused_with_the_fix(tmp_path, capsys, recording, edit, message):
+PRIMARY_UNITS = [
+    (lambda r: setattr(r.imu, "gyro", np.degrees(r.imu.gyro) + 20), "stream 'imu-right': median |gyro|"),
+    (lambda r: setattr(r.imu, "accel", r.imu.accel / 9.81), "stream 'imu-right': median |accel| 1 m/s^2 is not near g (in g? multiply by 9.81)"),
+]
+AUX_PROBLEMS = [
+    (lambda r: setattr(r.baro, "pressure", r.baro.pressure / 100), "baro", "stream 'baro0': median pressure 1010 is not in the pascal range (in hPa? multiply by 100)"),
+    (lambda r: setattr(r.baro, "pressure", r.baro.pressure / 1000), "baro", "(in kPa? multiply by 1000)"),
+    (lambda r: setattr(r.mag, "field", r.mag.field * 1e-6), "mag", "stream 'mag0': median |field| 4.6e-05 is not in the microtesla range (in Tesla? multiply by 1e6)"),
+    (lambda r: setattr(r.mag, "field", r.mag.field / 100), "mag", "(in Gauss? multiply by 100)"),
+    (lambda r: setattr(r.imu2, "accel", r.imu2.accel / 9.81), "imu2", "stream 'imu-left': median |accel| 1 m/s^2 is not near g (in g? multiply by 9.81)"),
+    (lambda r: (setattr(r.imu2, "accel", 0 * r.imu2.accel), setattr(r.imu2, "gyro", 0 * r.imu2.gyro)), "imu2", "every gyro and accel sample is zero (a dead or unconnected sensor)"),
+    (lambda r: setattr(r.mag, "field", 0 * r.mag.field), "mag", "every field sample is zero"),
+    (lambda r: r.mag.t.__setitem__(12, r.mag.t[11]), "mag", "stream 'mag0': timestamps not strictly increasing at sample 12 (1 non-increasing steps)"),
+    (lambda r: r.baro.pressure.__setitem__(slice(40, 60), np.nan), "baro", "stream 'baro0': 'pressure' has 20 non-finite samples, first at sample 40"),
+    (lambda r: r.imu2.gyro.__setitem__((slice(7, 9), 1), np.inf), "imu2", "'gyro' has 2 non-finite samples, first at sample 7"),
+    (lambda r: setattr(r.mag, "noise_std", 0.0), "mag", "noise_std must be a finite positive number, got 0"),
+]
+
+
+@pytest.mark.parametrize(("edit", "message"), PRIMARY_UNITS)
+def test_wrong_units_of_the_primary_imu_are_refused_with_the_fix(tmp_path, capsys, recording, edit, message):
     edit(recording)
     _refused(capsys, message, "estimate", _save(tmp_path, recording), "--out", tmp_path / "o.tum")
 
 
+@pytest.mark.parametrize(("edit", "role", "message"), AUX_PROBLEMS)
+def test_a_bad_auxiliary_stream_is_left_out_with_the_reason(tmp_path, capsys, recording, edit, role, message):
+    """Wrong units, a dead sensor, bad timestamps or NaN in the second IMU, magnetometer or barometer: the rest runs."""
+    rec = copy.deepcopy(recording)
+    for s in rec.streams().values():
+        for name in ("t", "gyro", "accel", "field", "pressure"):
+            if getattr(s, name, None) is not None:
+                setattr(s, name, getattr(s, name).copy())
+    edit(rec)
+    code, out, err = _run(capsys, "info", _save(tmp_path, rec), "--json")
+    assert code == 0, err
+    left_out = [w for w in _warnings(err) if w.endswith("left out (fix the stream to use it)")]
+    assert len(left_out) == 1 and message in left_out[0], err
+    assert "in g?" not in left_out[0] or "accel| 1 m/s^2" in left_out[0]  # a dead sensor is not blamed on units
+    assert role not in json.loads(out)["streams"] and "imu" in json.loads(out)["streams"]
+
+
 def test_non_monotonic_and_duplicate_timestamps(tmp_path, capsys, recording):
     rec = copy.deepcopy(recording)
-    rec.mag.t = rec.mag.t.copy()
-    rec.mag.t[12] = rec.mag.t[11]
-    _refused(capsys, "stream 'mag0': timestamps not strictly increasing at sample 12 (1 non-increasing steps)", "info", _save(tmp_path, rec))
-    rec = copy.deepcopy(recording)
-    rec.baro.t = rec.baro.t.copy()
-    rec.baro.t[[30, 31]] = rec.baro.t[[31, 30]]
-    _refused(capsys, "stream 'baro0': timestamps not strictly increasing at sample 31", "info", _save(tmp_path, rec))
+    rec.imu.t = rec.imu.t.copy()
+    rec.imu.t[[30, 31]] = rec.imu.t[[31, 30]]
+    _refused(capsys, "stream 'imu-right': timestamps not strictly increasing at sample 31", "info", _save(tmp_path, rec))
     lines = _tum(tmp_path / "a.tum", np.arange(0, 2, 0.1)).read_text().splitlines()
     (tmp_path / "dup.tum").write_text("\n".join(lines[:6] + [lines[5]] + lines[6:]) + "\n")
     _refused(capsys, "dup.tum: timestamps not strictly increasing at pose 5", "evaluate", "--est", tmp_path / "dup.tum", "--gt", tmp_path / "a.tum")
 
 
-def test_nan_and_inf_bursts_are_refused(tmp_path, capsys, recording):
-    rec = copy.deepcopy(recording)
-    rec.baro.pressure = rec.baro.pressure.copy()
-    rec.baro.pressure[40:60] = np.nan
-    _refused(capsys, "stream 'baro0': 'pressure' has 20 non-finite samples, first at sample 40", "estimate", _save(tmp_path, rec), "--out", tmp_path / "o.tum")
+def test_nan_and_inf_bursts_in_the_primary_imu_are_refused(tmp_path, capsys, recording):
     rec = copy.deepcopy(recording)
     rec.imu.accel = rec.imu.accel.copy()
     rec.imu.accel[100:350, 2] = np.inf
@@ -158,7 +186,7 @@ def test_gaps_are_estimated_through_with_a_warning(tmp_path, capsys):
     for role in ("imu", "imu2", "mag", "baro"):
         _cut(rec, role, lambda t: (t < 1.5) | (t > 2.7))
     out = tmp_path / "gap.tum"
-    code, err = _cli(capsys, "estimate", _save(tmp_path, rec), "--smoother", "fixed-lag", "--out", out, "--quiet")
+    code, err = _cli(capsys, "estimate", _save(tmp_path, rec), "--smoother", "fixed-lag", "--init-from-truth", "--out", out, "--quiet")
     assert code == 0, err
     gap_lines = [w for w in _warnings(err) if "gap(s) in the samples, longest 1." in w and "estimating through them" in w]
     assert len(gap_lines) == 4  # one per stream
@@ -200,7 +228,7 @@ def test_recordings_too_short_for_a_window(tmp_path, capsys):
     for method in ("network", "graph-fused", "hybrid"):
         _refused(capsys, f"too short for {method}: tlio needs more than 1 s (one window)", "estimate", path, "--method", method, "--out", tmp_path / "o.tum")
     _cut(rec, "imu", lambda t: t < 0.05)
-    _refused(capsys, "too short for the classical graph at 10 Hz keyframes", "estimate", _save(tmp_path, rec), "--out", tmp_path / "o.tum")
+    _refused(capsys, "shorter than one keyframe interval at --keyframe-hz 10", "estimate", _save(tmp_path, rec), "--out", tmp_path / "o.tum")
     assert not (tmp_path / "o.tum").exists()
 
 
@@ -251,9 +279,9 @@ def test_failed_runs_leave_existing_outputs_untouched(tmp_path, capsys, recordin
     previous = _tum(out, np.arange(0, 2, 0.1)).read_text()
     report.write_text("{}\n")
     bad = copy.deepcopy(recording)
-    bad.baro.pressure = bad.baro.pressure / 100
-    _refused(capsys, "in hPa?", "estimate", _save(tmp_path, bad, "bad.h5"), "--out", out)
-    _refused(capsys, "in hPa?", "evaluate", "--est", out, "--gt", tmp_path / "bad.h5", "--json", report)
+    bad.imu.accel = bad.imu.accel / 9.81
+    _refused(capsys, "in g?", "estimate", _save(tmp_path, bad, "bad.h5"), "--out", out)
+    _refused(capsys, "in g?", "evaluate", "--est", out, "--gt", tmp_path / "bad.h5", "--json", report)
 
     def crash_midway(fname, X, *args, **kwargs):
         fname.write("0.0 partial line")

@@ -87,21 +87,24 @@ def _replace(f, key, value):
         (lambda f: f["imu"].__delitem__("gyro"), "stream 'imu': missing required dataset 'gyro'"),
         (lambda f: _replace(f, "imu/t_ns", f["imu/t_ns"][()].astype(float)), "integer nanoseconds"),
         (lambda f: _replace(f, "imu/t_ns", f["imu/t_ns"][()][::-1]), "stream 'imu-right': timestamps not strictly increasing"),
-        (lambda f: _replace(f, "imu2/accel", f["imu2/accel"][()][:-5]), "stream 'imu-left': 'accel' has shape"),
         (lambda f: f["imu/gyro"].__setitem__((7, 1), np.nan), "'gyro' has 1 non-finite samples, first at sample 7"),
         (lambda f: _replace(f, "imu/accel", f["imu/accel"][()] / 9.81), "median |accel| 1 m/s^2 is not near g (in g?"),
         (lambda f: _replace(f, "imu/gyro", f["imu/gyro"][()] * 0 + 20.0), "in deg/s?"),
         (lambda f: _replace(f, "imu/T_B_S", 2 * np.eye(4)), "T_B_S rotation is not a proper rotation"),
-        (lambda f: _replace(f, "mag/field", f["mag/field"][()] * 1e-6), "(in Tesla? multiply by 1e6)"),
-        (lambda f: _replace(f, "mag/field", f["mag/field"][()] * 1e-2), "(in Gauss? multiply by 100)"),
-        (lambda f: _replace(f, "baro/pressure", f["baro/pressure"][()] / 100), "(in hPa? multiply by 100)"),
-        (lambda f: _replace(f, "baro/pressure", f["baro/pressure"][()] / 1000), "(in kPa? multiply by 1000)"),
-        (lambda f: _replace(f, "baro/temperature", f["baro/temperature"][()][:3]), "'temperature' has shape"),
+        (lambda f: f.attrs.__setitem__("start_ns", np.uint64(2**64 - 1)), "start_ns attribute 18446744073709551615 is out of the int64"),
+        (lambda f: f.attrs.__setitem__("start_ns", "soon"), "start_ns attribute is not an integer"),
+        (lambda f: f.attrs.__setitem__("version", "one"), "version attribute is not an integer"),
+        (lambda f: f.attrs.__setitem__("metadata", "[1, 2]"), "metadata attribute is JSON but not an object"),
+        (lambda f: f["imu"].attrs.__setitem__("gyro_noise_density", 0.0), "gyro_noise_density must be a finite positive number, got 0"),
+        (lambda f: f["imu"].attrs.__setitem__("accel_noise_density", np.nan), "accel_noise_density must be a finite positive number, got nan"),
+        (lambda f: f["imu"].attrs.__setitem__("accel_bias_random_walk", "high"), "attribute 'accel_bias_random_walk' is not a number"),
+        (lambda f: _replace(f, "imu/gyro", f["imu/gyro"][()][:-1]), "stream 'imu': 'gyro' has 3999 rows, 't_ns' has 4000"),
+        (lambda f: _replace(f, "imu/accel", 0 * f["imu/accel"][()]), "every accel sample is zero"),
+        (lambda f: _replace(f, "ground_truth/p", f["ground_truth/p"][()][:10]), "stream 'ground_truth': 'p' has 10 rows"),
         (lambda f: _replace(f, "ground_truth/q", 2 * f["ground_truth/q"][()]), "quaternions are not unit length"),
         (lambda f: _replace(f, "ground_truth/activity", f["ground_truth/activity"][()] + 5), "activity labels must index"),
         (lambda f: _replace(f, "ground_truth/lower_body/joint_pos", np.zeros((3, 9, 3))), "joint_pos has shape"),
         (lambda f: f["ground_truth/lower_body/joint_rot"].__setitem__((0, 0, 0), np.inf), "joint positions or rotations contain NaN"),
-        (lambda f: _replace(f, "mag/t_ns", np.zeros(3)), "'t_ns' must be integer"),
     ],
 )
 def test_every_validation_error_is_one_line(tmp_path, recording, edit, message):
@@ -113,10 +116,81 @@ def test_every_validation_error_is_one_line(tmp_path, recording, edit, message):
     assert "\n" not in text and text.startswith(path)
 
 
+@pytest.mark.parametrize(
+    ("edit", "role", "message"),
+    [
+        (lambda f: _replace(f, "imu2/accel", f["imu2/accel"][()][:-5]), "imu2", "stream 'imu2': 'accel' has 3195 rows, 't_ns' has 3200"),
+        (lambda f: _replace(f, "imu2/accel", 0 * f["imu2/accel"][()]), "imu2", "every accel sample is zero (a dead accelerometer)"),
+        (lambda f: f["imu2/gyro"].__setitem__((7, 1), np.nan), "imu2", "'gyro' has 1 non-finite samples, first at sample 7"),
+        (lambda f: _replace(f, "mag/field", f["mag/field"][()] * 1e-6), "mag", "(in Tesla? multiply by 1e6)"),
+        (lambda f: _replace(f, "mag/field", f["mag/field"][()] * 1e-2), "mag", "(in Gauss? multiply by 100)"),
+        (lambda f: _replace(f, "mag/t_ns", f["mag/t_ns"][()].astype(float)), "mag", "'t_ns' must be integer"),
+        (lambda f: f["mag"].attrs.__setitem__("noise_std", 0.0), "mag", "noise_std must be a finite positive number, got 0"),
+        (lambda f: _replace(f, "baro/pressure", f["baro/pressure"][()] / 100), "baro", "(in hPa? multiply by 100)"),
+        (lambda f: _replace(f, "baro/pressure", f["baro/pressure"][()] / 1000), "baro", "(in kPa? multiply by 1000)"),
+        (lambda f: _replace(f, "baro/temperature", f["baro/temperature"][()][:3]), "baro", "'temperature' has 3 rows"),
+    ],
+)
+def test_bad_auxiliary_streams_are_left_out_with_a_warning(tmp_path, recording, edit, role, message):
+    path = _edit(tmp_path, recording, edit)
+    with pytest.warns(UserWarning) as record:
+        rec = load_recording(path)
+    texts = [str(w.message) for w in record if "left out" in str(w.message)]
+    assert len(texts) == 1 and message in texts[0] and texts[0].startswith(path), [str(w.message) for w in record]
+    assert getattr(rec, role) is None and rec.imu is not None
+    assert set(rec.streams()) == {"imu", "imu2", "mag", "baro"} - {role}
+
+
+def test_ground_truth_false_never_opens_the_group(tmp_path, recording, monkeypatch):
+    """``ground_truth=False``: ``/ground_truth`` is never looked up, so even garbage there cannot matter."""
+    path = _edit(tmp_path, recording, lambda f: (_replace(f, "ground_truth/p", np.full((7, 2), np.nan)), _replace(f, "ground_truth/t_ns", np.zeros(3))))
+    with pytest.raises(InputError, match="ground_truth"):
+        load_recording(path)
+    touched = []
+    for cls in (h5py.File, h5py.Group):
+        for name in ("__getitem__", "get", "__contains__"):
+            original = getattr(cls, name)
+
+            def spy(self, key, *args, _original=original, **kwargs):
+                touched.append(f"{self.name}/{key}")
+                return _original(self, key, *args, **kwargs)
+
+            monkeypatch.setattr(cls, name, spy)
+    rec = load_recording(path, ground_truth=False)
+    assert rec.ground_truth is None and len(rec.imu.t) == 4000
+    assert touched and not any("ground_truth" in k for k in touched), [k for k in touched if "ground_truth" in k]
+    from mario_fg.data.load import load_any
+    from mario_fg.data.windows import FileWindows
+
+    assert load_any(path, ground_truth=False).ground_truth is None
+    windows = FileWindows(path, ground_truth=False)
+    assert "ground_truth" not in windows.times and windows.window(0.5, 1.5).ground_truth is None
+    assert not any("ground_truth" in k for k in touched)
+
+
+def test_claimed_sizes_are_checked_before_reading(tmp_path, recording):
+    def claim(group: str, key: str, shape: tuple):
+        def edit(f):
+            del f[f"{group}/{key}"]
+            f[group].create_dataset(key, shape=shape, dtype="int64" if key == "t_ns" else "float64", chunks=True)
+        return edit
+
+    def claim_all(f):
+        for key, shape in (("t_ns", (10**12,)), ("gyro", (10**12, 3)), ("accel", (10**12, 3)), ("temperature", (10**12,))):
+            claim("imu", key, shape)(f)
+
+    path = _edit(tmp_path, recording, claim_all)
+    with pytest.raises(InputError, match=r"stream 'imu': dataset 't_ns' claims shape \(1000000000000,\) \(7.45e\+03 GiB\) but stores 0 MiB"):
+        load_recording(path)
+    path = _edit(tmp_path, recording, claim("imu", "gyro", (10**12, 3)))
+    with pytest.raises(InputError, match="stream 'imu': 'gyro' has 1000000000000 rows, 't_ns' has 4000"):
+        load_recording(path)
+
+
 def test_missing_and_corrupt_files(tmp_path, recording):
     with pytest.raises(InputError, match="file not found"):
         load_recording(tmp_path / "absent.h5")
-    with pytest.raises(InputError, match="not a regular file"):
+    with pytest.raises(InputError, match="is a folder, expected a file"):
         load_recording(tmp_path)
     path = tmp_path / "rec.h5"
     save_recording(recording, path)
@@ -134,15 +208,15 @@ def _in_memory_cases():
         r.imu.t, r.imu.gyro, r.imu.accel = r.imu.t[:0], r.imu.gyro[:0], r.imu.accel[:0]
 
     def nan_time(r):
-        r.baro.t = r.baro.t.copy()
-        r.baro.t[3] = np.nan
+        r.imu.t = r.imu.t.copy()
+        r.imu.t[3] = np.nan
 
     def bad_last_row(r):
-        r.imu2.T_B_S = r.imu2.T_B_S.copy()
-        r.imu2.T_B_S[3, 0] = 1.0
+        r.imu.T_B_S = r.imu.T_B_S.copy()
+        r.imu.T_B_S[3, 0] = 1.0
 
     def bad_shape_extrinsic(r):
-        r.mag.T_B_S = np.eye(3)
+        r.imu.T_B_S = np.eye(3)
 
     def nan_velocity(r):
         r.ground_truth.v = r.ground_truth.v.copy()

@@ -164,6 +164,7 @@ def corrupted(draw) -> Recording:
     return rec
 
 
+@pytest.mark.filterwarnings("ignore::UserWarning")  # a corrupted auxiliary stream is left out with a warning
 @SETTINGS
 @given(rec=corrupted())
 def test_validation_raises_only_input_errors(rec):
