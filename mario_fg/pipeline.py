@@ -12,8 +12,11 @@ What a run reads (docs/architecture.md):
   (``estimate.strapdown.static_alignment``: levelled, origin, zero velocity with an honest
   sigma). ``init_from_truth`` is the benchmark protocol (the official code's): the start state
   is the true one; the truth is then dropped before anything else runs.
-* attitude of the networks' inputs: the IMU + magnetometer orientation smoother when the set
-  reads the magnetometer, else gyro integration from the start attitude.
+* attitude of the networks' inputs (``attitude``, default ``auto``): the IMU + magnetometer
+  orientation smoother when the set reads the magnetometer, else the primary IMU alone (gyro
+  integration with the tilt held by the accelerometer, ``nets.features.imu_attitude``). On the
+  protocol test split that beat plain gyro integration for the Base networks
+  (``scripts/attitude_sources.py``, ``results/attitude_sources.md``).
 
 Methods: ``strapdown``; ``classical`` (IMU preintegration + the set's analytic factors);
 ``network`` (the shipped ``{backbone}-{sensors}`` network integrated, the paper's way);
@@ -48,6 +51,9 @@ LEARNED_GRAPHS: dict[str, tuple[bool, bool]] = {
 """Learned graph methods: (the network sees the sensor set, the graph gets its analytic factors and gait cues)."""
 BACKBONES: tuple[str, ...] = ("tlio", "airio", "ronin", "eqnio")
 SMOOTHERS: tuple[str, ...] = ("batch", "isam2", "fixed-lag")
+ATTITUDES: tuple[str, ...] = ("auto", "orient", "imu", "gyro")
+"""The networks' test-time attitude: ``auto`` (``orient`` with a magnetometer in the view, else
+``imu``), ``orient`` (IMU + magnetometer smoother), ``imu`` (gyro + accelerometer), ``gyro``."""
 STRAPDOWN_OUTPUT_HZ = 200.0
 
 
@@ -63,7 +69,8 @@ class EstimatorSpec:
     primary-IMU sample; ``init_from_truth``: the benchmark protocol's true start state;
     ``graph``: base graph settings (``keyframe_hz`` and ``sensors`` override it; default
     ``CLASSICAL`` for the classical graph, ``GraphConfig()`` for the learned ones);
-    ``covariances`` (batch graphs): marginal covariances of the keyframe poses and velocities.
+    ``covariances`` (batch graphs): marginal covariances of the keyframe poses and velocities;
+    ``attitude``: the networks' test-time attitude (:data:`ATTITUDES`).
     """
 
     method: str = "classical"
@@ -77,6 +84,7 @@ class EstimatorSpec:
     init_from_truth: bool = False
     graph: GraphConfig | None = None
     covariances: bool = False
+    attitude: str = "auto"
 
     def check(self) -> None:
         """:class:`InputError` naming the option when the spec is not a runnable combination."""
@@ -99,6 +107,10 @@ class EstimatorSpec:
         if (self.imu_rate or self.covariances) and (self.method in ("strapdown", "network") or self.smoother != "batch"):
             what = "IMU-rate output" if self.imu_rate else "covariances"
             raise InputError(f"{what} is for the batch graph methods (classical, network-fused, graph-fused, hybrid), not {self.method}")
+        if self.attitude not in ATTITUDES:
+            raise InputError(f"unknown attitude source {self.attitude!r}; choose one of {', '.join(ATTITUDES)}")
+        if self.attitude == "orient" and "mag" not in self.reads():
+            raise InputError(f"attitude 'orient' needs the magnetometer, which sensor set '{self.sensors}' does not read")
         if self.model and self.method != "network":
             raise InputError(f"model '{self.model}' runs with method 'network' only, not {self.method}")
 
@@ -181,9 +193,11 @@ def _shipped(name: str, spec: EstimatorSpec) -> str:
     return name
 
 
-def attitude_source(rec: Recording) -> str:
-    """The networks' test-time attitude: the orientation smoother with a magnetometer in the view, else the gyro."""
-    return "orient" if rec.mag is not None else "gyro"
+def attitude_source(rec: Recording, spec: EstimatorSpec) -> str:
+    """The networks' test-time attitude for the sensor view ``rec`` (see :data:`ATTITUDES`)."""
+    if spec.attitude != "auto":
+        return spec.attitude
+    return "orient" if rec.mag is not None else "imu"
 
 
 class SensorViewWindows:
@@ -234,7 +248,7 @@ def estimate(recording: Recording, spec: EstimatorSpec, progress: bool = False) 
         from mario_fg.nets.inference import network_trajectory
 
         t0 = time.perf_counter()
-        traj = network_trajectory(rec, _shipped(spec.network_name(), spec), attitude_source(rec), start)
+        traj = network_trajectory(rec, _shipped(spec.network_name(), spec), attitude_source(rec, spec), start)
         timings["network"] = time.perf_counter() - t0
         return Estimate(traj, spec, start, timings=timings)
     if spec.method == "classical" and spec.smoother != "batch":
@@ -266,8 +280,9 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
         from mario_fg.nets.features import recording_streams
 
         t0 = time.perf_counter()
-        streams = recording_streams(rec, attitude_source(rec), q0=start.q)
-        attitude = streams.R if rec.mag is not None else None
+        source = attitude_source(rec, spec)
+        streams = recording_streams(rec, source, q0=start.q)
+        attitude = streams.R if source == "orient" else None  # the AHRS priors' attitude, when it is this one
         timings["streams"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     cg = build_graph(rec, start, config, attitude)

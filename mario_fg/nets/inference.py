@@ -74,13 +74,14 @@ def integrate(
 def network_trajectory(rec: Recording, model_name: str, orientation: str = "orient", start: NavState | None = None) -> Trajectory:
     """Trajectory of ``rec`` from the shipped (or checkpointed) model ``model_name``.
 
-    ``orientation``: ``orient`` (needs the magnetometer) or ``gyro``. Poses are at the
-    network's output times; positions start at ``start`` (default :func:`initial_state`).
+    ``orientation``: ``orient`` (needs the magnetometer), ``imu`` (gyro + accelerometer) or
+    ``gyro``. Poses are at the network's output times; positions start at ``start`` (default
+    :func:`initial_state`).
     """
-    if orientation not in ("orient", "gyro"):
-        raise ValueError(f"test-time orientation must be 'orient' or 'gyro', got {orientation!r}")
+    if orientation not in ("orient", "imu", "gyro"):
+        raise ValueError(f"test-time orientation must be 'orient', 'imu' or 'gyro', got {orientation!r}")
     if orientation == "orient" and rec.mag is None:
-        raise InputError("recording has no magnetometer: use orientation 'gyro'")
+        raise InputError("recording has no magnetometer: use orientation 'imu' or 'gyro'")
     ckpt = load_checkpoint(model_name)
     cfg = ckpt["config"]
     arch, sensors = cfg["model"]["arch"], cfg["model"]["sensors"]
