@@ -11,7 +11,8 @@ barometric altitude (``factors.baro_pressure_factor``, mean pressure over the ke
 interval); magnetometer field heading (``factors.mag_field.mag_field_heading_factor``)
 with a hard-iron offset state (prior ``hard_iron_sigma_ut``), Cauchy kernel, gross outliers
 gated on the raw field norm; optionally zero velocity where a classical stillness detector
-fires; priors on the first state.
+fires; with ``pedestrian`` the analytic pedestrian model (``graph.pedestrian``: step
+displacements and stillness); priors on the first state.
 
 Fault protections (``graph.gating``, switches in ``GraphConfig``, docs/robustness.md): the
 magnetometer field gate (norm and dip), the baro step test (the bias random walk widened at
@@ -37,6 +38,7 @@ from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.graph import gating
 from mario_fg.graph.attitude import attitude_prior_factors
 from mario_fg.graph.config import DEFAULT_IMU_NOISE, GraphConfig
+from mario_fg.graph.pedestrian import add_pedestrian_factors
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
 
@@ -264,6 +266,8 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         cg.stillness = detect_stillness(rec.imu, kf_t, config)
         for k in np.flatnonzero(cg.stillness):
             add(factors.zero_velocity_factor(V(int(k) + 1), config.zupt_sigma), cg.interval_factors[k])
+    if config.pedestrian:
+        cg.detections.update(add_pedestrian_factors(cg, rec.imu, config))
     if use_baro:
         _add_baro(rec, cg, config, add)
     if use_mag:

@@ -56,6 +56,12 @@ class GraphConfig:
     ``learned_vertical_with_baro``: keep the learned factors' vertical component when the
     barometer is in the graph (off: the barometer governs the vertical, ``graph.learned``).
 
+    ``pedestrian`` (on in ``CLASSICAL``): the analytic pedestrian model of ``graph.pedestrian``
+    (step displacements every ``ped_window_s`` in the heading frame, step length
+    ``ped_step_length`` = (a, b) of L = a + b f, fitted by ``scripts/calibrate_pedestrian.py``
+    on simulated recordings never used for testing; stillness windows with zero displacement
+    and zero velocity); the learned graphs have learned displacements instead.
+
     Fault protections (``graph.gating``; all on by default, ``without_protection()`` turns
     them off, by name of ``PROTECTIONS``, for comparisons; ``docs/robustness.md``):
 
@@ -119,6 +125,22 @@ class GraphConfig:
     gap_gyro_noise_density: float = 0.3
     imu2_max_offset_s: float = 0.1
     learned_vertical_with_baro: bool = False
+    pedestrian: bool = False
+    ped_window_s: float = 1.0
+    ped_lowpass_hz: float = 3.0
+    ped_peak_mps2: float = 0.6
+    ped_min_step_s: float = 0.25
+    ped_max_step_s: float = 1.2
+    ped_min_steps: float = 1.0
+    ped_step_length: tuple[float, float] = (-0.17, 0.44)
+    ped_max_step_length_m: float = 1.2
+    ped_sigma_frac: float = 0.2
+    ped_lateral_frac: float = 0.3
+    ped_sigma_m: float = 0.05
+    ped_still_accel_std: float = 0.3
+    ped_still_gyro_std: float = 0.1
+    ped_still_sigma_m: float = 0.1
+    ped_still_velocity_sigma: float = 0.1
     attitude_prior: bool = True
     attitude_prior_sigma_deg: float = 3.0
     attitude_prior_every_s: float = 1.0
@@ -144,5 +166,5 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(rel_tol=1e-4)
-"""The classical estimator's graph (``mario-fg estimate --method classical``): tighter convergence."""
+CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True)
+"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model."""
