@@ -47,7 +47,7 @@ from mario_fg.eval import evaluate_trajectories
 from mario_fg.geometry import heading, rot_z
 from mario_fg.graph.builder import build_graph, keyframe_times
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
-from mario_fg.graph.gait import CALIBRATION_NAME, GaitConfig, gait_cues, predict_joint_positions, window_max
+from mario_fg.graph.gait import CALIBRATION_NAME, GaitConfig, posenet_cues, window_max
 from mario_fg.graph.learned import (
     CALIBRATION_FILE,
     MEASUREMENT_KIND,
@@ -142,7 +142,7 @@ def calibrate_gait(recs: list[tuple]) -> dict:
     fastest, still, v_hat, v = [], [], [], []
     for st, ends in recs:
         ends = ends[(ends >= 0) & (ends < len(st))]
-        cues = gait_cues(predict_joint_positions(st, base.posenet), st.R, base)
+        cues = posenet_cues(st, base)
         fastest.append(cues.fastest[ends])
         still.append(window_max(np.linalg.norm(st.v, axis=1), base.still_window_s)[ends] < STILL_SPEED)
         v_hat.append(cues.velocity_H[ends])

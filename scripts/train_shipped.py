@@ -14,7 +14,7 @@ import argparse
 import fcntl
 import json
 import sys
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -23,65 +23,86 @@ import torch
 from mario_fg.atomic import write_text_atomic
 from mario_fg.nets.config import SENSOR_SETS, ModelConfig
 from mario_fg.nets.features import Augment
+from mario_fg.sim.benchmark import PROTOCOL
 from mario_fg.train.config import DataConfig, TrainConfig
 from mario_fg.train.dataset import load_split
 from mario_fg.train.loop import run_training
 
 REPO = Path(__file__).resolve().parent.parent
 WEIGHTS = REPO / "mario_fg" / "weights"
-DATA = DataConfig(sim_subjects=10, sim_recordings_per_subject=2, sim_duration=150.0, sim_seed=0, augment=Augment(yaw_range=0.0))
-"""Yaw augmentation off: inputs stay in the device's heading frame (x = forward). With TLIO's full
-+-pi yaw augmentation TLIO-base did not learn in this budget (validation error 0.90 m against a
-mean displacement of 0.93 m after 2 epochs); without it, 200 steps reach 0.12 m RMS on training data."""
+DATA = DataConfig(root="protocol", train_orientation="gt", eval_orientation="imu", augment=Augment(yaw_range=0.0))
+"""The benchmark protocol (``mario_fg.sim.benchmark.PROTOCOL``: 30 / 6 / 10 subjects x 2 x 300 s);
+training inputs on the true attitude (as the paper), validation inputs on the primary-IMU-only
+attitude (``imu``: gyro + accelerometer complementary filter), so that no sensor set's validation
+sees ground truth or another sensor's attitude. Yaw augmentation off: inputs stay in the device's
+heading frame (x = forward); with TLIO's full +-pi yaw augmentation TLIO-base did not learn in this
+budget (validation error 0.90 m against a mean displacement of 0.93 m after 2 epochs)."""
 SEED = 0
 
 
+class Budget(NamedTuple):
+    """Training budget, identical for every sensor set of a backbone: at most ``epochs`` epochs of
+    ``windows`` training windows, stopped when validation has not improved for ``patience`` epochs;
+    validation windows every ``val_stride`` samples."""
+
+    epochs: int
+    windows: int
+    patience: int
+    val_stride: int
+
+
+BUDGET: dict[str, Budget] = {
+    "posenet": Budget(15, 1920, 3, 800),
+    "tlio": Budget(20, 6400, 3, 200),
+    "airio": Budget(20, 1600, 3, 1000),
+    "ronin": Budget(20, 3200, 3, 200),
+    "eqnio": Budget(20, 6400, 3, 200),
+}
+"""Sized for this shared 2-core CPU (several jobs at once, load 8-9): about 1 min per epoch each."""
+TRAIN_EVAL_WINDOWS = 1000
+
+
 class Plan(NamedTuple):
-    """One shipped model: architecture, sensor set, epochs, training windows per epoch, fusion
-    strategy, and whether gravity is removed from the accelerometer input (the gravity ablation)."""
+    """One shipped model: architecture, sensor set, fusion strategy, and whether gravity is removed
+    from the accelerometer input (the gravity ablation). Every sensor set but ``base`` starts from the
+    trained Base of its backbone (``TrainConfig.init_from``) and then gets Base's budget."""
 
     arch: str
     sensors: str
-    epochs: int
-    windows: int
-    fusion: str = "mid"
+    fusion: str = "gated"
     remove_gravity: bool = True
 
 
-# Epochs and windows per epoch are those of the backbone's pose / all models for every
-# auxiliary sensor set, so the ablation tables compare like with like.
-_AUX = {"tlio": (8, 8000), "airio": (5, 800), "ronin": (4, 2000), "eqnio": (8, 6000)}
 PLAN: dict[str, Plan] = {
-    "posenet": Plan("posenet", "base", 8, 3000),
-    "tlio-base": Plan("tlio", "base", 8, 8000),
-    "airio-base": Plan("airio", "base", 8, 3000),
-    "ronin-base": Plan("ronin", "base", 6, 4000),
-    "eqnio-base": Plan("eqnio", "base", 8, 6000),
-    **{f"{arch}-{sensors}": Plan(arch, sensors, *_AUX[arch]) for arch in _AUX for sensors in ("pose", "all")},
-    **{f"{arch}-{sensors}": Plan(arch, sensors, *_AUX[arch]) for arch in _AUX for sensors in ("sec-imu", "baro", "mag")},
-    "tlio-all-early": Plan("tlio", "all", *_AUX["tlio"], fusion="early"),
-    "tlio-all-xattn": Plan("tlio", "all", *_AUX["tlio"], fusion="xattn"),
-    "tlio-all-gravity": Plan("tlio", "all", *_AUX["tlio"], remove_gravity=False),
+    "posenet": Plan("posenet", "base"),
+    **{f"{arch}-base": Plan(arch, "base") for arch in ("tlio", "airio", "ronin", "eqnio")},
+    **{f"{arch}-{sensors}": Plan(arch, sensors) for arch in ("tlio", "airio", "ronin", "eqnio") for sensors in ("pose", "all", "sec-imu", "baro", "mag")},
+    "tlio-all-mid": Plan("tlio", "all", fusion="mid"),
+    "tlio-all-early": Plan("tlio", "all", fusion="early"),
+    "tlio-all-xattn": Plan("tlio", "all", fusion="xattn"),
+    "tlio-all-gravity": Plan("tlio", "all", remove_gravity=False),
 }
-"""Shipped models by name. ``tlio-all-early`` / ``-xattn``: the fusion-strategy ablation;
+"""Shipped models by name. ``tlio-all-mid`` / ``-early`` / ``-xattn``: the fusion-strategy ablation
+(the paper's mid fusion without the residual path, raw concatenation, cross-attention);
 ``tlio-all-gravity``: the accelerometer input keeps gravity (the gravity ablation)."""
 
 
 def ship(name: str, run_dir: Path, cfg: TrainConfig, command: str) -> dict:
     """Strip the run's best checkpoint into WEIGHTS; train_seconds sums the epochs' seconds (a resumed run included)."""
     ck = torch.load(run_dir / "best.pt", map_location="cpu", weights_only=False)
+    history = torch.load(run_dir / "last.pt", map_location="cpu", weights_only=False)["history"]
     WEIGHTS.mkdir(parents=True, exist_ok=True)
-    torch.save({"config": ck["config"], "model": ck["model"], "history": ck["history"]}, WEIGHTS / f"{name}.pt")
-    best = ck["history"][ck["epoch"] - 1]
+    torch.save({"config": ck["config"], "model": ck["model"], "history": history}, WEIGHTS / f"{name}.pt")
+    best = next(h for h in history if h["epoch"] == ck["epoch"])
     data = cfg.data
-    seconds = sum(h.get("seconds", 0.0) for h in ck["history"])
+    seconds = sum(h.get("seconds", 0.0) for h in history)
     params = sum(v.numel() for k, v in ck["model"].items() if not k.startswith(("posenet.", "inner.posenet.")))
     return {
         "file": f"{name}.pt", "arch": cfg.model.arch, "sensors": cfg.model.sensors, "fusion": cfg.model.fusion,
-        "params": int(params), "command": command, "seed": cfg.seed, "epochs_trained": cfg.epochs,
+        "params": int(params), "command": command, "seed": cfg.seed, "epochs_trained": int(history[-1]["epoch"]),
+        "max_epochs": cfg.epochs, "patience": cfg.patience, "init_from": Path(cfg.init_from).parent.name if cfg.init_from else "",
         "best_epoch": ck["epoch"], "train_seconds": round(seconds, 1), "max_train_windows": cfg.max_train_windows,
-        "data": {"sim_subjects": data.sim_subjects, "sim_recordings_per_subject": data.sim_recordings_per_subject,
-                 "sim_duration_s": data.sim_duration, "sim_seed": data.sim_seed, "train_orientation": data.train_orientation,
+        "data": {"root": data.root, "benchmark": asdict(PROTOCOL) if data.root == "protocol" else None, "train_orientation": data.train_orientation,
                  "val_orientation": data.eval_orientation, "remove_gravity": data.remove_gravity,
                  "augment": data.augment.__dict__},
         "validation": {k: v for k, v in best.items() if k not in ("epoch", "seconds")},
@@ -124,18 +145,21 @@ def main() -> int:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     data = DataConfig(**{**DATA.__dict__, "cache_dir": args.cache})
-    train = load_split(data, "train", data.train_orientation)
-    val = load_split(data, "val", data.eval_orientation)
+    train = load_split(data, "train", data.train_orientation, progress=not args.quiet)
+    val = load_split(data, "val", data.eval_orientation, progress=not args.quiet)
     index_file = WEIGHTS / "index.json"
     command = "python scripts/train_shipped.py " + " ".join(sys.argv[1:])
     for name in args.models:
         plan = PLAN[name]
+        budget = BUDGET[plan.arch]
         run_dir = Path(args.runs) / name
-        posenet = str(WEIGHTS / "posenet.pt") if "pose" in SENSOR_SETS[plan.sensors] else ""
+        posenet = str(Path(args.runs) / "posenet" / "best.pt") if "pose" in SENSOR_SETS[plan.sensors] else ""
+        init = str(Path(args.runs) / f"{plan.arch}-base" / "best.pt") if plan.sensors != "base" else ""
         model = ModelConfig(arch=plan.arch, sensors=plan.sensors, fusion=plan.fusion)
-        cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity), out=str(run_dir),
-                          epochs=plan.epochs, batch_size=64, lr=1e-3, nll_from_epoch=2, seed=SEED, device="cpu",
-                          posenet=posenet, threads=args.threads, max_train_windows=plan.windows, progress=not args.quiet)
+        cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity, val_stride=budget.val_stride), out=str(run_dir),
+                          epochs=budget.epochs, batch_size=64, lr=1e-3, nll_from_epoch=2, seed=SEED, device="cpu",
+                          posenet=posenet, threads=args.threads, max_train_windows=budget.windows, progress=not args.quiet,
+                          patience=budget.patience, train_eval_windows=TRAIN_EVAL_WINDOWS, init_from=init if plan.fusion == "gated" and plan.remove_gravity else "")
         run_training(cfg, train, val)
         record = ship(name, run_dir, cfg, command)
         with open(Path(args.runs) / "index.lock", "w") as lock:

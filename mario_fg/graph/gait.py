@@ -9,6 +9,11 @@ theta' the heading rate of the estimated attitude). A planted foot is fixed in W
 device velocity is v_H = -u_stance: the head velocity follows from the predicted leg without
 a head-pelvis model, because the positions are device-relative.
 
+The gait PoseNet (``ModelConfig.posenet_arch = "gait"``) predicts u_f and each foot's contact
+probability directly (heads supervised with the true foot velocities and contacts): its u_f is
+used instead of the derivative, and the stance foot is the one with the higher contact
+probability. With the first PoseNet (v1) both come from the positions as below.
+
 * stance foot: the foot moving backward fastest relative to the head (min forward u_f,x);
 * still: both feet slower than ``still_speed_max`` relative to the head over ``still_window_s``
   -> ``factors.zero_velocity_factor(V_k, zero_sigma)`` with a Cauchy kernel (a false detection
@@ -36,6 +41,7 @@ from mario_fg.geometry import heading
 from mario_fg.graph.builder import ClassicalGraph
 from mario_fg.graph.learned import calibration_entry, keyframe_samples
 from mario_fg.nets.features import RATE_HZ, Streams, pose_targets, window
+from mario_fg.nets.models import PoseNet
 from mario_fg.nets.registry import list_models, load_model
 from mario_fg.sensors import SENSOR_SETS, gait_cues
 
@@ -43,8 +49,9 @@ GAIT_SENSOR_SETS = tuple(s for s in SENSOR_SETS if gait_cues(s))
 """Sensor sets whose graph-fused / hybrid graphs get the gait cues."""
 CALIBRATION_NAME = "posenet-gait"
 FEET = (LOWER_BODY_JOINTS.index("left_foot"), LOWER_BODY_JOINTS.index("right_foot"))
-POSENET_WINDOW, POSENET_STRIDE = 200, 50
-"""PoseNet's training window and stride (samples); every window but the first keeps its last stride."""
+POSENET_WINDOWS = {"gait": (400, 100), "v1": (200, 50)}
+"""Inference window and stride (samples) per PoseNet architecture (its training windows); every window
+but the first keeps its last stride, so each output has seen at least window - stride samples."""
 BATCH = 64
 
 
@@ -70,27 +77,48 @@ class GaitConfig:
         return cls(**{f.name: entry[f.name] for f in fields(cls) if f.name in entry})
 
 
+@dataclass
+class GaitPrediction:
+    """PoseNet over a whole recording (200 Hz): joint positions relative to the device in H(t) (N,9,3) m;
+    with the gait PoseNet also foot contact probabilities (N,2) and foot velocities relative to the
+    device in H(t) (N,2,3) m/s (None with the v1 PoseNet)."""
+
+    joint_pos: np.ndarray
+    contact: np.ndarray | None = None
+    foot_vel: np.ndarray | None = None
+
+
 @torch.no_grad()
-def predict_joint_positions(st: Streams, model_name: str = "posenet") -> np.ndarray:
-    """PoseNet joint positions (N,9,3) relative to the device in H(t), m, over the whole recording."""
+def predict_gait(st: Streams, model_name: str = "posenet") -> GaitPrediction:
+    """Run the shipped PoseNet ``model_name`` over the recording's streams (estimated attitude only)."""
     if model_name not in list_models():
         raise InputError(f"gait cues need the shipped model '{model_name}' (shipped: {', '.join(list_models())})")
-    n = len(st)
-    if n < POSENET_WINDOW:
-        raise InputError(f"recording has {n / RATE_HZ:.2f} s on the 200 Hz grid; gait cues need {POSENET_WINDOW / RATE_HZ:.0f} s")
     model = load_model(model_name)
-    starts = list(range(0, n - POSENET_WINDOW + 1, POSENET_STRIDE))
-    if starts[-1] != n - POSENET_WINDOW:
-        starts.append(n - POSENET_WINDOW)
-    out = np.zeros((n, 9, 3))
+    length, stride = POSENET_WINDOWS["gait" if isinstance(model, PoseNet) else "v1"]
+    n = len(st)
+    if n < length:
+        raise InputError(f"recording has {n / RATE_HZ:.2f} s on the 200 Hz grid; gait cues need {length / RATE_HZ:.0f} s")
+    starts = list(range(0, n - length + 1, stride))
+    if starts[-1] != n - length:
+        starts.append(n - length)
+    outs: dict[str, np.ndarray] = {}
     for b in range(0, len(starts), BATCH):
         chunk = starts[b : b + BATCH]
-        x = torch.from_numpy(np.stack([window(st, "posenet", s, POSENET_WINDOW)[0]["pose"] for s in chunk]))
-        pos = model({"pose": x})["pos"].numpy()
-        for s, p in zip(chunk, pos):
-            keep = 0 if s == 0 else POSENET_WINDOW - POSENET_STRIDE
-            out[s + keep : s + POSENET_WINDOW] = p[keep:]
-    return out
+        x = torch.from_numpy(np.stack([window(st, "posenet", s, length)[0]["pose"] for s in chunk]))
+        pred = model({"pose": x})
+        pred = {k: (torch.sigmoid(v) if k == "contact" else v).numpy() for k, v in pred.items() if k != "rot6d"}
+        for k, v in pred.items():
+            outs.setdefault(k, np.zeros((n,) + v.shape[2:]))
+        for i, s in enumerate(chunk):
+            keep = 0 if s == 0 else length - stride
+            for k, v in pred.items():
+                outs[k][s + keep : s + length] = v[i, keep:]
+    return GaitPrediction(joint_pos=outs["pos"], contact=outs.get("contact"), foot_vel=outs.get("foot_vel"))
+
+
+def predict_joint_positions(st: Streams, model_name: str = "posenet") -> np.ndarray:
+    """PoseNet joint positions (N,9,3) relative to the device in H(t), m, over the whole recording."""
+    return predict_gait(st, model_name).joint_pos
 
 
 def true_joint_positions(st: Streams) -> np.ndarray:
@@ -130,10 +158,13 @@ class GaitCues:
     velocity_H: np.ndarray
 
 
-def gait_cues(joint_pos_H: np.ndarray, R: np.ndarray, config: GaitConfig) -> GaitCues:
-    """Stance foot, stillness and v_H = -u_stance from device-relative foot positions (module docstring)."""
-    u = foot_velocities(joint_pos_H, R, config.diff_s)
-    stance = np.argmin(u[:, :, 0], axis=1)
+def gait_cues(
+    joint_pos_H: np.ndarray, R: np.ndarray, config: GaitConfig, contact: np.ndarray | None = None, foot_vel: np.ndarray | None = None
+) -> GaitCues:
+    """Stance foot, stillness and v_H = -u_stance from device-relative foot positions (module docstring);
+    with the gait PoseNet's ``contact`` (N,2) probabilities and ``foot_vel`` (N,2,3) m/s, from those."""
+    u = foot_velocities(joint_pos_H, R, config.diff_s) if foot_vel is None else foot_vel
+    stance = np.argmin(u[:, :, 0], axis=1) if contact is None else np.argmax(contact, axis=1)
     fastest = window_max(np.linalg.norm(u, axis=2).max(axis=1), config.still_window_s)
     return GaitCues(stance=stance, fastest=fastest, still=fastest < config.still_speed_max, velocity_H=-u[np.arange(len(u)), stance])
 
@@ -144,11 +175,17 @@ def window_max(x: np.ndarray, window_s: float) -> np.ndarray:
     return np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1).max(axis=1)
 
 
+def posenet_cues(st: Streams, config: GaitConfig) -> GaitCues:
+    """The gait cues of ``config.posenet`` on the recording's streams (its heads where it has them)."""
+    pred = predict_gait(st, config.posenet)
+    return gait_cues(pred.joint_pos, st.R, config, pred.contact, pred.foot_vel)
+
+
 def add_gait_factors(cg: ClassicalGraph, rec: Recording, st: Streams, config: GaitConfig | None = None) -> tuple[int, int]:
     """Add a zero-velocity or stance-kinematics velocity factor at every keyframe on the grid;
     returns (zero-velocity, velocity) factor counts."""
     config = GaitConfig.calibrated() if config is None else config
-    cues = gait_cues(predict_joint_positions(st, config.posenet), st.R, config)
+    cues = posenet_cues(st, config)
     ends = keyframe_samples(cg.kf_t, rec)
     cov = np.square(config.sigma) * max(1.0, config.correlation_s * float(1.0 / np.median(np.diff(cg.kf_t))))
     counts = [0, 0]
@@ -161,7 +198,6 @@ def add_gait_factors(cg: ClassicalGraph, rec: Recording, st: Streams, config: Ga
             counts[0] += 1
         elif config.velocity_cue:
             v_hat = np.asarray(config.gain) * cues.velocity_H[e]
-            cg.keyframe_factors[k].append(cg.graph.size())
-            cg.graph.add(factors.heading_velocity_factor(X(k), V(k), v_hat, cov, robust="huber"))
+            cg.keyframe_factors[k].append(cg.batches.heading_velocity(cg.graph, X(k), V(k), v_hat, cov, robust="huber"))
             counts[1] += 1
     return counts[0], counts[1]

@@ -10,7 +10,8 @@ from mario_fg.sensors import network_inputs
 ARCHS: tuple[str, ...] = ("posenet", "tlio", "airio", "ronin", "eqnio")
 SENSOR_SETS: dict[str, tuple[str, ...]] = {s: network_inputs(s) for s in ALL_SENSOR_SETS}
 """Each sensor set's network input streams (``mario_fg.sensors``)."""
-FUSIONS: tuple[str, ...] = ("mid", "early", "xattn")
+FUSIONS: tuple[str, ...] = ("gated", "mid", "early", "xattn")
+POSENET_ARCHS: tuple[str, ...] = ("gait", "v1")
 N_JOINTS = 9
 POSE_IN_CHANNELS = 9
 """PoseNet input: body gyro (3), body specific force (3), world up in the body frame (3)."""
@@ -29,11 +30,12 @@ class ModelConfig:
 
     arch: str = "tlio"
     sensors: str = "base"
-    fusion: str = "mid"
+    fusion: str = "gated"
     width: int = 16
     enc_width: int = 16
     fused_width: int = 32
-    pose_hidden: int = 32
+    pose_hidden: int = 64
+    posenet_arch: str = "gait"
 
     def check(self) -> None:
         if self.arch not in ARCHS:
@@ -42,6 +44,8 @@ class ModelConfig:
             raise ValueError(f"unknown sensor set {self.sensors!r} (choose from {', '.join(SENSOR_SETS)})")
         if self.fusion not in FUSIONS:
             raise ValueError(f"unknown fusion {self.fusion!r} (choose from {', '.join(FUSIONS)})")
+        if self.posenet_arch not in POSENET_ARCHS:
+            raise ValueError(f"unknown PoseNet architecture {self.posenet_arch!r} (choose from {', '.join(POSENET_ARCHS)})")
         if self.arch == "posenet" and self.sensors != "base":
             raise ValueError("PoseNet takes the primary IMU only (sensors 'base')")
 

@@ -5,8 +5,10 @@ heading frame H(t) = R_z(theta(t)), theta the azimuth of the CPF forward axis (x
 horizontal, y left, z up: ``factors.heading.heading_frame``).
 
 Orientation source (``orientation``): ``"gt"`` (ground truth, training as in the paper),
-``"orient"`` (the IMU + magnetometer smoother of :mod:`mario_fg.orient`) or ``"gyro"`` (gyro
-integration from the true initial attitude). Estimated attitudes are re-expressed in W by the
+``"orient"`` (the IMU + magnetometer smoother of :mod:`mario_fg.orient`), ``"gyro"`` (gyro
+integration from the true initial attitude) or ``"imu"`` (primary IMU only: gyro integration with
+the tilt corrected by the accelerometer and the gyro bias estimated from it, a complementary
+filter; heading from the gyro alone, :func:`imu_attitude`). Estimated attitudes are re-expressed in W by the
 first sample (R <- R_gt(0) R_est(0)^T R_est), i.e. the estimate starts from the true initial
 state, as the trajectory metrics assume. Every input that needs an attitude (gravity removal,
 heading frame, magnetometer tilt compensation, AirIO attitude, PoseNet up vector) takes it
@@ -52,7 +54,15 @@ from mario_fg.geometry import (
 from mario_fg.preprocess.baro import baro_altitude_velocity
 from mario_fg.preprocess.mag import mag_heading
 
-ORIENTATIONS: tuple[str, ...] = ("gt", "orient", "gyro")
+ORIENTATIONS: tuple[str, ...] = ("gt", "orient", "gyro", "imu")
+TILT_GAIN = 0.3
+"""Complementary filter of :func:`imu_attitude`: proportional gain (rad/s per rad of tilt error)."""
+BIAS_GAIN = 0.01
+"""... integral gain (gyro bias, rad/s^2 per rad of tilt error) ..."""
+TILT_TAU_S = 1.0
+"""... time constant (s) of the low-pass on the world-frame specific force ..."""
+IMU_ATT_STEP = 20
+"""... and its keyframe step (samples at 200 Hz: 0.1 s)."""
 RATE_HZ = 200.0
 AIRIO_STEP = 9
 """AirIO's two stride-3 convolutions: one output per 9 input samples."""
@@ -104,6 +114,47 @@ def gyro_attitude(t: np.ndarray, gyro_B: np.ndarray, q0: np.ndarray) -> np.ndarr
     return q
 
 
+def _exp_so3(w: np.ndarray) -> np.ndarray:
+    return Rotation.from_rotvec(w).as_matrix()
+
+
+def imu_attitude(
+    t: np.ndarray, gyro_B: np.ndarray, accel_B: np.ndarray, q0: np.ndarray, step: int = IMU_ATT_STEP
+) -> np.ndarray:
+    """(N,3,3) R_W_B from the primary IMU alone, starting at ``q0`` (wxyz): a complementary filter.
+
+    The gyro (rad/s, B) is integrated per sample; every ``step`` samples the specific force of the
+    interval (m/s^2), rotated into W and low-passed (time constant :data:`TILT_TAU_S`, which averages
+    the strides' accelerations out), pulls the estimated up direction towards its own with gain
+    :data:`TILT_GAIN`, and the gyro bias is integrated from the same error (:data:`BIAS_GAIN`,
+    Mahony's filter on keyframes). Yaw is not observed: it follows the gyro.
+    """
+    n = len(t)
+    Q = rotation_from_wxyz(gyro_attitude(t, gyro_B, np.array([1.0, 0.0, 0.0, 0.0]))).as_matrix()
+    f_rel = np.einsum("nij,nj->ni", Q, accel_B)
+    keys = np.arange(0, n, step)
+    R = rotation_from_wxyz(q0).as_matrix()
+    out = np.empty((n, 3, 3))
+    bias = np.zeros(3)
+    f_lp = None
+    ez = np.array([0.0, 0.0, 1.0])
+    for k0 in keys:
+        k1 = min(k0 + step, n)
+        dt = t[k0:k1] - t[k0]
+        rel = np.swapaxes(Q[k0], 0, 1) @ Q[k0:k1]
+        out[k0:k1] = R @ rel @ _exp_so3(-bias[None, :] * dt[:, None])
+        T = max(t[k1 - 1] - t[k0], 1e-3)
+        f_W = R @ (Q[k0].T @ f_rel[k0:k1].mean(axis=0))
+        f_lp = f_W if f_lp is None else f_lp + min(1.0, T / TILT_TAU_S) * (f_W - f_lp)
+        c = np.cross(f_lp / max(np.linalg.norm(f_lp), 1e-9), ez)
+        c_B = out[k1 - 1].T @ c
+        bias -= BIAS_GAIN * T * c_B
+        R = _exp_so3(TILT_GAIN * T * c) @ out[k1 - 1]
+        if k1 < n:
+            R = R @ Q[k1 - 1].T @ Q[k1] @ _exp_so3(-bias * (t[k1] - t[k1 - 1]))
+    return out
+
+
 def estimated_attitude(
     source: str, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, mag: np.ndarray | None, q_gt: np.ndarray | None, q0: np.ndarray
 ) -> np.ndarray:
@@ -114,6 +165,8 @@ def estimated_attitude(
         return rotation_from_wxyz(q_gt).as_matrix()
     if source == "gyro":
         return rotation_from_wxyz(gyro_attitude(t, gyro, q0)).as_matrix()
+    if source == "imu":
+        return imu_attitude(t, gyro, accel, q0)
     if source == "orient":
         from mario_fg.orient import estimate_orientation
 
@@ -175,6 +228,28 @@ def pose_targets(st: Streams, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pos, _sixd(R)
 
 
+FEET = (4, 8)
+"""Indices of the SMPL ``left_foot`` / ``right_foot`` joints (``LOWER_BODY_JOINTS``)."""
+CONTACT_SPEED = 0.1
+"""A foot whose world speed is below this (m/s) is in contact (the simulator's planted feet do not move)."""
+
+
+def gait_targets(st: Streams, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """PoseNet gait targets at samples ``idx``: each foot's velocity relative to the device in H(t),
+    R_z(theta_t)^T (v_foot - v_device) (L,2,3) m/s, and foot contact (L,2) in {0, 1}.
+
+    Foot velocities in W are central differences of the joint positions (one sample each side).
+    """
+    n = len(st)
+    hi, lo = np.minimum(idx + 1, n - 1), np.maximum(idx - 1, 0)
+    feet = np.asarray(st.joint_pos[:, FEET, :], dtype=np.float64)
+    v_feet = (feet[hi] - feet[lo]) / ((hi - lo) / RATE_HZ)[:, None, None]
+    Ht = rot_z(heading(st.R_gt[idx]))
+    rel = np.einsum("lji,lkj->lki", Ht, v_feet - np.asarray(st.v[idx])[:, None, :])
+    contact = (np.linalg.norm(v_feet, axis=-1) < CONTACT_SPEED).astype(np.float32)
+    return rel, contact
+
+
 def window(
     st: Streams,
     arch: str,
@@ -187,7 +262,8 @@ def window(
     """Inputs {stream: (C, L) float32} and target of the window of ``length`` samples at ``start``.
 
     With ``rng`` and ``aug`` the window is augmented (training). Targets: (3,) for tlio/eqnio/ronin,
-    (L // 9 + 1, 3) for airio, {"pos": (L,9,3), "rot6d": (L,9,6)} for posenet.
+    (L // 9 + 1, 3) for airio, {"pos": (L,9,3), "rot6d": (L,9,6), "foot_vel": (L,2,3), "contact": (L,2)}
+    for posenet (:func:`pose_targets`, :func:`gait_targets`).
     """
     idx = np.arange(start, start + length)
     R = st.R[idx]
@@ -210,7 +286,9 @@ def window(
     g_B = np.einsum("lji,j->li", R, GRAVITY_W)
     if arch == "posenet":
         pos, rot6d = pose_targets(st, idx)
-        return {"pose": out["pose"].astype(np.float32)}, {"pos": pos.astype(np.float32), "rot6d": rot6d.astype(np.float32)}
+        foot_vel, contact = gait_targets(st, idx)
+        target = {"pos": pos, "rot6d": rot6d, "foot_vel": foot_vel, "contact": contact}
+        return {"pose": out["pose"].astype(np.float32)}, {k: v.astype(np.float32) for k, v in target.items()}
     ref = {"tlio": start - 1, "eqnio": start - 1, "ronin": start + length - 1, "airio": start}[arch]
     if ref < 0:
         raise ValueError(f"{arch} windows need a sample before the window: start must be >= 1")

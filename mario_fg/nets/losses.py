@@ -11,6 +11,15 @@ import torch.nn.functional as F
 
 from mario_fg.nets.rotations import rotate_xy
 
+GAIT_WARMUP = 50
+"""Samples at the start of a PoseNet training window left out of the gait PoseNet's loss."""
+
+
+def gait_warmup(length: int) -> int:
+    """Warm-up samples left out of a window of ``length``: :data:`GAIT_WARMUP`, at most half the window."""
+    return min(GAIT_WARMUP, length // 2)
+
+
 LOGSTD_MIN = -5.0
 LOGSTD_MAX = 3.0
 """Clamp of the predicted log standard deviation (sigma from 6.7e-3 to 20 in target units)."""
@@ -64,3 +73,18 @@ def posenet_loss(
     l_vel = F.huber_loss(rot6d.diff(dim=1), rot6d_gt.diff(dim=1), delta=0.005)
     total = 0.05 * l_pos + 0.05 * l_ang + l_vel
     return total, {"pos": l_pos.detach(), "ang": l_ang.detach(), "vel": l_vel.detach()}
+
+
+def gait_posenet_loss(out: dict[str, torch.Tensor], target: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Gait PoseNet: 10 * MSE(joint positions, m) + MSE(6D) + Huber(0.005)(6D per-step differences)
+    + 0.1 * MSE(foot velocity relative to the device, m/s) + 0.1 * BCE(foot contact). The first
+    :func:`gait_warmup` samples of each window (the recurrent state settling) are left out."""
+    sl = slice(gait_warmup(out["pos"].shape[1]), None)
+    l_pos = F.mse_loss(out["pos"][:, sl], target["pos"][:, sl])
+    l_ang = F.mse_loss(out["rot6d"][:, sl], target["rot6d"][:, sl])
+    l_vel = F.huber_loss(out["rot6d"][:, sl].diff(dim=1), target["rot6d"][:, sl].diff(dim=1), delta=0.005)
+    l_foot = F.mse_loss(out["foot_vel"][:, sl], target["foot_vel"][:, sl])
+    l_contact = F.binary_cross_entropy_with_logits(out["contact"][:, sl], target["contact"][:, sl])
+    total = 10.0 * l_pos + l_ang + l_vel + 0.1 * l_foot + 0.1 * l_contact
+    parts = {"pos": l_pos, "ang": l_ang, "vel": l_vel, "foot_vel": l_foot, "contact": l_contact}
+    return total, {k: v.detach() for k, v in parts.items()}

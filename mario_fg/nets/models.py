@@ -11,7 +11,8 @@ Outputs (dict):
   canonical frame, in which ``logstd`` is diagonal.
 * RoNIN: ``mean`` (B,3) velocity (m/s) at the window's last sample in its heading frame.
 * AirIO: ``mean`` (B,T',3) body-frame velocity (m/s) at samples 0, 9, 18, ... of the window.
-* PoseNet: ``pos`` (B,L,9,3) joint positions (m) and ``rot6d`` (B,L,9,6) (see ``features``).
+* PoseNet: ``pos`` (B,L,9,3) joint positions (m), ``rot6d`` (B,L,9,6) (see ``features``); the gait
+  PoseNet adds ``contact`` (B,L,2) foot-contact logits and ``foot_vel`` (B,L,2,3) m/s.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from torch import nn
 from mario_fg.nets.config import ARCHS, FUSIONS, N_JOINTS, POSE_IN_CHANNELS, SENSOR_SETS, ModelConfig, stream_channels
 from mario_fg.nets.rotations import matrix_to_6d, rotate_xy, sixd_to_matrix
 
-__all__ = ["ARCHS", "FUSIONS", "SENSOR_SETS", "EqNIO", "IONet", "ModelConfig", "PoseNet", "build_model", "posenet_submodule", "stream_channels"]
+__all__ = ["ARCHS", "FUSIONS", "SENSOR_SETS", "EqNIO", "IONet", "ModelConfig", "PoseNet", "PoseNetV1", "build_model", "init_from_base", "make_posenet", "posenet_submodule", "stream_channels"]
 
 def _groups(c: int) -> int:
     return 4 if c % 4 == 0 else 1
@@ -52,8 +53,81 @@ class CausalEncoder(nn.Module):
 
 
 # ----------------------------------------------------------------------------------- PoseNet
+class TemporalEncoder(nn.Module):
+    """Causal dilated CNN at 1/``DOWN`` of the input rate: (B,C,L) -> (B,H,ceil(L/4)).
+
+    A causal stride-4 stem (step j sees input samples 4j-3 .. 4j), then kernel-5 convolutions with
+    dilations 1, 2, 4, 8 (GELU, residual). Receptive field 4 * (1 + 4 * 15) = 244 input samples
+    (1.22 s at 200 Hz): longer than a stride (two steps, about 1.1 s at 1.85 steps/s), so every
+    output sees a whole gait cycle.
+    """
+
+    DOWN = 4
+    DILATIONS = (1, 2, 4, 8)
+
+    def __init__(self, cin: int, hidden: int) -> None:
+        super().__init__()
+        self.inp = nn.Conv1d(cin, hidden, self.DOWN, stride=self.DOWN)
+        self.convs = nn.ModuleList(CausalConv1d(hidden, hidden, 5, dilation=d) for d in self.DILATIONS)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        n = x.shape[-1]
+        h = self.inp(F.pad(x, (self.DOWN - 1, (-(n + self.DOWN - 1)) % self.DOWN)))
+        for conv in self.convs:
+            h = h + F.gelu(conv(h))
+        return h
+
+
 class PoseNet(nn.Module):
-    """Temporal CNN -> GRUs -> 9 joint positions -> GRUs -> 9 joint rotations (6D). Causal."""
+    """Gait-aware PoseNet: dilated causal CNN and GRU at 50 Hz (receptive field of the CNN 244
+    samples), heads held over the 4 samples of each step (causal). Heads per 200 Hz sample: 9 joint
+    positions relative to the device in H(t) (m), foot contact logits (left, right foot), each foot's
+    velocity relative to the device in H(t) (m/s, the stance-leg cue of :mod:`mario_fg.graph.gait`),
+    then a second GRU on [features, positions] -> 9 joint rotations (6D). Every head is used:
+    positions, contact and foot velocity by the gait cues, rotations, contact and foot velocity by
+    the fusion's pose stream.
+    """
+
+    out_channels = N_JOINTS * 6 + 2 + 6
+
+    def __init__(self, hidden: int = 48) -> None:
+        super().__init__()
+        self.enc = TemporalEncoder(POSE_IN_CHANNELS, hidden)
+        self.gru = nn.GRU(hidden, hidden, batch_first=True)
+        self.head_pos = nn.Linear(hidden, N_JOINTS * 3)
+        self.head_gait = nn.Linear(hidden, 2 + 6)
+        self.gru_rot = nn.GRU(hidden + N_JOINTS * 3, hidden, batch_first=True)
+        self.head_rot = nn.Linear(hidden, N_JOINTS * 6)
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        x = batch["pose"]
+        b, _, n = x.shape
+        f = self.enc(x).transpose(1, 2)
+        h, _ = self.gru(f)
+        pos = self.head_pos(h)
+        gait = self.head_gait(h)
+        g, _ = self.gru_rot(torch.cat([h, pos], dim=-1))
+        rot = self.head_rot(g)
+
+        def up(y: torch.Tensor) -> torch.Tensor:
+            return y.repeat_interleave(TemporalEncoder.DOWN, dim=1)[:, :n]
+
+        return {
+            "pos": up(pos).reshape(b, n, N_JOINTS, 3), "rot6d": up(rot).reshape(b, n, N_JOINTS, 6),
+            "contact": up(gait[..., :2]), "foot_vel": up(gait[..., 2:]).reshape(b, n, 2, 3),
+        }
+
+    def pose_features(self, x: torch.Tensor) -> torch.Tensor:
+        """(B,9,L) PoseNet input -> (B,62,L): orthonormalised 6D joint rotations (54), foot contact
+        probabilities (2), foot velocities relative to the device (6, m/s): the fusion's pose stream."""
+        out = self.forward({"pose": x})
+        rot = matrix_to_6d(sixd_to_matrix(out["rot6d"])).flatten(2)
+        return torch.cat([rot, torch.sigmoid(out["contact"]), out["foot_vel"].flatten(2)], dim=-1).transpose(1, 2)
+
+
+class PoseNetV1(nn.Module):
+    """The first PoseNet (``ModelConfig.posenet_arch = "v1"``, models shipped before the gait PoseNet):
+    causal CNN (receptive field 13 samples) -> GRUs -> 9 joint positions -> GRUs -> 9 joint rotations (6D)."""
 
     def __init__(self, hidden: int = 32) -> None:
         super().__init__()
@@ -72,6 +146,8 @@ class PoseNet(nn.Module):
         g, _ = self.gru_rot(torch.cat([f, pos], dim=-1))
         rot = self.head_rot(g)
         return {"pos": pos.reshape(b, n, N_JOINTS, 3), "rot6d": rot.reshape(b, n, N_JOINTS, 6)}
+
+    out_channels = N_JOINTS * 6
 
     def pose_features(self, x: torch.Tensor) -> torch.Tensor:
         """(B,9,L) PoseNet input -> (B,54,L) orthonormalised 6D joint rotations, the fusion's pose stream."""
@@ -159,10 +235,16 @@ BACKBONES: dict[str, type[nn.Module]] = {"tlio": TLIOBackbone, "eqnio": TLIOBack
 class FusionInput(nn.Module):
     """Turns the stream dict into the backbone's (B,C,L) input.
 
-    ``mid`` (the paper's): a causal CNN per stream, per-step concatenation, 2-layer per-step MLP.
-    ``early``: raw channels concatenated (ablation). ``xattn``: as ``mid``, plus cross-attention
-    with pose features as queries and primary-IMU features as keys/values (ablation).
-    A single stream (sensor set ``base``) passes through unchanged: the original backbone.
+    ``gated`` (default): the primary-IMU channels pass through unchanged (a residual path: the
+    backbone sees exactly Base's input) and ``fused_width`` extra channels, a causal CNN per stream,
+    per-step concatenation and a 2-layer per-step MLP, are appended after a per-channel gate
+    initialised to 0. At initialisation the model is its Base (with Base's weights,
+    :func:`init_from_base`, the outputs are identical), so the extra inputs can only be learned in.
+    ``mid`` (the paper's): the same encoders and MLP without the residual path or gate (the
+    backbone sees only the MLP's output). ``early``: raw channels concatenated (ablation).
+    ``xattn``: as ``mid``, plus cross-attention with pose features as queries and primary-IMU
+    features as keys/values (ablation). A single stream (sensor set ``base``) passes through
+    unchanged: the original backbone.
     """
 
     def __init__(self, streams: tuple[str, ...], channels: dict[str, int], fusion: str, enc_width: int, fused_width: int) -> None:
@@ -183,6 +265,9 @@ class FusionInput(nn.Module):
                 n_in += enc_width
             self.mlp = nn.Sequential(nn.Conv1d(n_in, fused_width, 1), nn.GELU(), nn.Conv1d(fused_width, fused_width, 1))
             self.out_channels = fused_width
+            if self.fusion == "gated":
+                self.gate = nn.Parameter(torch.zeros(fused_width, 1))
+                self.out_channels = channels[streams[0]] + fused_width
 
     def forward(self, x: dict[str, torch.Tensor]) -> torch.Tensor:
         if self.fusion == "none":
@@ -195,7 +280,10 @@ class FusionInput(nn.Module):
             kv = feats[self.streams.index("imu")].transpose(1, 2)
             att, _ = self.attn(q, kv, kv, need_weights=False)
             feats.append(att.transpose(1, 2))
-        return self.mlp(torch.cat(feats, dim=1))
+        fused = self.mlp(torch.cat(feats, dim=1))
+        if self.fusion == "gated":
+            return torch.cat([x[self.streams[0]], self.gate * fused], dim=1)
+        return fused
 
 
 class IONet(nn.Module):
@@ -207,11 +295,11 @@ class IONet(nn.Module):
         self.cfg = cfg
         streams = SENSOR_SETS[cfg.sensors]
         channels = stream_channels(cfg.arch)
-        self.posenet: PoseNet | None = None
+        self.posenet: PoseNet | PoseNetV1 | None = None
         if "pose" in streams:
-            self.posenet = PoseNet(cfg.pose_hidden)
+            self.posenet = make_posenet(cfg)
             self.posenet.requires_grad_(False)
-            channels["pose"] = N_JOINTS * 6
+            channels["pose"] = self.posenet.out_channels
         self.inputs = FusionInput(streams, channels, cfg.fusion, cfg.enc_width, cfg.fused_width)
         self.backbone = BACKBONES[cfg.arch](self.inputs.out_channels, cfg.width)
 
@@ -280,11 +368,16 @@ class EqNIO(nn.Module):
         return {"mean": rotate_xy(out["mean"], yaw), "logstd": out["logstd"], "yaw": yaw}
 
 
+def make_posenet(cfg: ModelConfig) -> PoseNet | PoseNetV1:
+    """The PoseNet of ``cfg`` (``posenet_arch``: ``gait`` or the first ``v1``)."""
+    return PoseNet(cfg.pose_hidden) if cfg.posenet_arch == "gait" else PoseNetV1(cfg.pose_hidden)
+
+
 def build_model(cfg: ModelConfig) -> nn.Module:
     """The network for ``cfg`` (PoseNet, IONet or EqNIO), randomly initialised."""
     cfg.check()
     if cfg.arch == "posenet":
-        return PoseNet(cfg.pose_hidden)
+        return make_posenet(cfg)
     if cfg.arch == "eqnio":
         return EqNIO(cfg)
     return IONet(cfg)
@@ -294,3 +387,30 @@ def posenet_submodule(model: nn.Module) -> PoseNet | None:
     """The frozen PoseNet inside a fused model (None if it has none)."""
     inner = model.inner if isinstance(model, EqNIO) else model
     return getattr(inner, "posenet", None)
+
+
+def init_from_base(model: nn.Module, base_state: dict[str, torch.Tensor]) -> list[str]:
+    """Copy a Base model's weights (``state_dict`` of the same arch, sensor set ``base``) into ``model``.
+
+    Parameters with equal shapes are copied; the backbone's first layer, which has more input
+    channels with gated fusion, gets Base's weights on the primary-IMU channels (the first ones)
+    and keeps its initial weights on the gated channels. With the gate at 0 the model's outputs
+    then equal Base's. Returns the copied parameter names.
+    """
+    own = model.state_dict()
+    copied = []
+    for k, v in base_state.items():
+        key = k if k in own else k.replace("backbone.", "inner.backbone.", 1) if k.startswith("backbone.") else k
+        if key not in own:
+            continue
+        tgt = own[key]
+        if tgt.shape == v.shape:
+            own[key] = v.clone()
+        elif tgt.dim() == v.dim() and tgt.dim() >= 2 and tgt.shape[0] == v.shape[0] and tgt.shape[2:] == v.shape[2:] and tgt.shape[1] > v.shape[1]:
+            own[key] = tgt.clone()
+            own[key][:, : v.shape[1]] = v
+        else:
+            continue
+        copied.append(key)
+    model.load_state_dict(own)
+    return copied

@@ -38,9 +38,19 @@ def load_checkpoint(ref: str) -> dict:
     return torch.load(path, map_location="cpu", weights_only=False)
 
 
+LEGACY_MODEL_FIELDS = {"fusion": "mid", "pose_hidden": 32, "posenet_arch": "v1"}
+"""Model-config values of checkpoints written before the field existed (or its default changed)."""
+
+
+def model_config(ck: dict) -> ModelConfig:
+    """The :class:`ModelConfig` of checkpoint ``ck`` (older checkpoints: :data:`LEGACY_MODEL_FIELDS`)."""
+    d = ck["config"]["model"]
+    return ModelConfig(**({**LEGACY_MODEL_FIELDS, **d} if "posenet_arch" not in d else d))
+
+
 def load_model(ref: str) -> torch.nn.Module:
     """Network (eval mode, CPU) from a shipped name (see :func:`list_models`) or a checkpoint path."""
     ck = load_checkpoint(ref)
-    model = build_model(ModelConfig(**ck["config"]["model"]))
+    model = build_model(model_config(ck))
     model.load_state_dict(ck["model"])
     return model.eval()

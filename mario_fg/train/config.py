@@ -11,9 +11,10 @@ from mario_fg.nets.features import Augment
 
 CACHE_ENV_VAR = "MARIO_FG_CACHE"
 
-WINDOWS: dict[str, tuple[int, int]] = {"tlio": (200, 20), "eqnio": (200, 20), "ronin": (200, 20), "airio": (1000, 100), "posenet": (200, 50)}
+WINDOWS: dict[str, tuple[int, int]] = {"tlio": (200, 20), "eqnio": (200, 20), "ronin": (200, 20), "airio": (1000, 100), "posenet": (400, 100)}
 """Default (window length, stride) in 200 Hz samples per model. docs/networks.md: 200 samples for
-TLIO / EqNIO / RoNIN (the paper strides 10-100; 20 here), 1000 / 100 for AirIO."""
+TLIO / EqNIO / RoNIN (the paper strides 10-100; 20 here), 1000 / 100 for AirIO, 400 / 100 (2 s: the
+50-sample warm-up and a stride of context) for the gait PoseNet."""
 
 
 def default_cache_dir() -> Path:
@@ -80,6 +81,10 @@ class TrainConfig:
     progress: bool = True
     patience: int = 0
     """Stop when the validation metric has not improved for this many epochs (0: run all ``epochs``)."""
+    init_from: str = ""
+    """Checkpoint of the Base model (same arch) to start from (:func:`mario_fg.nets.models.init_from_base`);
+    the start is then validated and recorded as epoch 0, so the best checkpoint is never worse than
+    Base on the validation windows (with gated fusion the start *is* Base)."""
     train_eval_windows: int = 2000
     """Training windows (fixed, evenly spaced, not augmented) on which the validation metric is also
     computed every epoch, so that train and validation curves compare (0: off)."""

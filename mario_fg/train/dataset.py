@@ -1,6 +1,6 @@
 """Window datasets over cached per-recording streams.
 
-Streams are computed once per (recording, orientation source) and cached as ``.npz`` under the
+Streams are computed once per (recording, orientation source) and cached as memory-mapped ``.npy`` under the
 cache folder (``DataConfig.cache_dir``, default ``~/.cache/mario-fg``), keyed by the recording
 file's path, size and modification time. The simulated benchmark is generated there too.
 Augmentation is drawn from ``numpy.random.default_rng([seed, epoch, index])``, so a window's
@@ -10,8 +10,8 @@ content depends only on (seed, epoch, index): identical for any worker layout an
 from __future__ import annotations
 
 import hashlib
-import json
-from dataclasses import asdict
+import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -19,26 +19,27 @@ import torch
 from torch.utils.data import Dataset
 
 from mario_fg.data.h5format import load_recording
-from mario_fg.nets.features import Streams, recording_streams, window
+from mario_fg.nets.features import BIAS_GAIN, IMU_ATT_STEP, TILT_GAIN, TILT_TAU_S, Streams, recording_streams, window
 from mario_fg.nets.models import SENSOR_SETS
 from mario_fg.orient import OrientConfig
 from mario_fg.train.config import DataConfig
 
-STREAMS_VERSION = 1
+STREAMS_VERSION = 2
+PROTOCOL_ROOT = "protocol"
+"""``DataConfig.root`` value naming the benchmark protocol."""
 
 
 def benchmark_root(cfg: DataConfig, progress: bool = True) -> Path:
-    """The recordings folder: ``cfg.root``, or the simulated benchmark (generated on first use)."""
+    """The recordings folder: ``cfg.root`` (``protocol``: the benchmark protocol, ``mario_fg.sim.benchmark.PROTOCOL``),
+    or the simulated benchmark described by ``cfg.sim_*`` (generated into the cache on first use)."""
+    from mario_fg.sim.benchmark import BenchmarkSpec, ensure_benchmark, protocol_root, spec_key
+
+    if cfg.root == PROTOCOL_ROOT:
+        return protocol_root(cfg.resolved_cache(), progress)
     if cfg.root:
         return Path(cfg.root).expanduser()
-    from mario_fg.sim.benchmark import BenchmarkSpec, generate_benchmark
-
     spec = BenchmarkSpec(subjects=cfg.sim_subjects, recordings_per_subject=cfg.sim_recordings_per_subject, duration=cfg.sim_duration, seed=cfg.sim_seed)
-    key = hashlib.sha1(json.dumps(asdict(spec), sort_keys=True).encode()).hexdigest()[:10]
-    root = cfg.resolved_cache() / f"sim-benchmark-{key}"
-    if not (root / "manifest.json").exists():
-        generate_benchmark(root, spec, progress=progress)
-    return root
+    return ensure_benchmark(cfg.resolved_cache() / f"sim-benchmark-{spec_key(spec)}", spec, progress)
 
 
 def split_files(root: Path, split: str) -> list[Path]:
@@ -47,26 +48,36 @@ def split_files(root: Path, split: str) -> list[Path]:
     return [root / (x if x.endswith(".h5") else x + ".h5") for x in lines]
 
 
-def cached_streams(path: Path, orientation: str, cache_dir: Path) -> Streams:
-    """Streams of the recording at ``path`` with attitudes from ``orientation``, cached on disk.
+FLOAT32_FIELDS = frozenset({"gyro", "accel", "gyro2", "accel2", "baro_vz", "mag_heading", "R", "R_gt", "joint_pos", "joint_rot"})
+"""Stream fields cached as float32 (inputs and rotations); positions and velocities stay float64."""
 
-    The cache key covers the file, the attitude source, the stream layout version and, for
-    ``orient``, the orientation estimator's settings (a changed default recomputes).
+
+def cached_streams(path: Path, orientation: str, cache_dir: Path) -> Streams:
+    """Streams of the recording at ``path`` with attitudes from ``orientation``, cached on disk and memory-mapped.
+
+    One folder per (recording, attitude source) with a ``.npy`` file per field (read with
+    ``mmap_mode="r"``, so many training processes share the pages). The cache key covers the file,
+    the attitude source, the stream layout version and the estimator's settings (``orient``:
+    :class:`OrientConfig`; ``imu``: the complementary filter's gains), so a changed default recomputes.
     """
     st = path.stat()
-    estimator = repr(OrientConfig()) if orientation == "orient" else ""
+    estimator = {"orient": repr(OrientConfig()), "imu": repr((TILT_GAIN, BIAS_GAIN, TILT_TAU_S, IMU_ATT_STEP))}.get(orientation, "")
     ident = f"{path.resolve()}|{st.st_size}|{st.st_mtime_ns}|{orientation}|{STREAMS_VERSION}|{estimator}"
     key = hashlib.sha1(ident.encode()).hexdigest()[:16]
-    f = cache_dir / "streams" / f"{path.stem}-{orientation}-{key}.npz"
-    if f.exists():
-        with np.load(f) as z:
-            return Streams(**{k: z[k] for k in z.files})
-    s = recording_streams(load_recording(path), orientation)
-    f.parent.mkdir(parents=True, exist_ok=True)
-    tmp = f.with_suffix(".tmp.npz")
-    np.savez(tmp, **s.to_arrays())
-    tmp.replace(f)
-    return s
+    d = cache_dir / "streams" / f"{path.stem}-{orientation}-{key}"
+    fields = list(Streams.__dataclass_fields__)
+    if not (d / "done").exists():
+        s = recording_streams(load_recording(path), orientation)
+        tmp = d.with_name(d.name + f".tmp{os.getpid()}")
+        tmp.mkdir(parents=True, exist_ok=True)
+        for k, v in s.to_arrays().items():
+            np.save(tmp / f"{k}.npy", v.astype(np.float32) if k in FLOAT32_FIELDS else v)
+        (tmp / "done").write_text("")
+        try:
+            tmp.rename(d)
+        except OSError:  # another process finished first
+            shutil.rmtree(tmp, ignore_errors=True)
+    return Streams(**{k: np.load(d / f"{k}.npy", mmap_mode="r") for k in fields})
 
 
 def window_starts(n: int, arch: str, length: int, stride: int) -> np.ndarray:

@@ -23,17 +23,23 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.distributed as dist
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Subset
 from torch.utils.data._utils.collate import default_collate
 from tqdm import tqdm
 
-from mario_fg.nets.losses import airio_loss, posenet_loss, tlio_loss
-from mario_fg.nets.models import build_model, posenet_submodule
+from mario_fg.nets.losses import airio_loss, gait_posenet_loss, posenet_loss, tlio_loss
+from mario_fg.nets.models import build_model, init_from_base, posenet_submodule
 from mario_fg.train.config import TrainConfig
 from mario_fg.train.dataset import WindowDataset, load_split
 from mario_fg.train.metrics import predict, window_metrics
 
 SELECT_METRIC = {"posenet": "mpjpe_mm", "tlio": "err_norm_m", "eqnio": "err_norm_m", "ronin": "err_norm_m_s", "airio": "err_norm_m_s"}
+
+
+def _best_epoch(history: list[dict], arch: str) -> int:
+    """The (1-based) epoch of the best validation metric in ``history``."""
+    key = SELECT_METRIC[arch]
+    return int(min(history, key=lambda h: h[key])["epoch"])
 
 
 def resolve_device(name: str) -> torch.device:
@@ -52,6 +58,8 @@ def seed_everything(seed: int) -> None:
 def compute_loss(arch: str, out: dict[str, torch.Tensor], y, epoch: int, nll_from_epoch: int) -> torch.Tensor:
     """The training loss of ``arch`` (see :mod:`mario_fg.nets.losses`)."""
     if arch == "posenet":
+        if "contact" in out:
+            return gait_posenet_loss(out, y)[0]
         return posenet_loss(out["pos"], out["rot6d"], y["pos"], y["rot6d"])[0]
     if arch == "airio":
         return airio_loss(out, y)
@@ -116,10 +124,19 @@ def run_training(cfg: TrainConfig, train_streams=None, val_streams=None) -> dict
     if val_streams is None:
         val_streams = load_split(data, "val", data.eval_orientation, progress=main)
     train_ds = WindowDataset(train_streams, arch, cfg.model.sensors, length, stride, data.remove_gravity, data.augment, cfg.seed)
-    val_ds = WindowDataset(val_streams, arch, cfg.model.sensors, length, stride, data.remove_gravity)
+    val_ds = WindowDataset(val_streams, arch, cfg.model.sensors, length, cfg.val_stride(), data.remove_gravity)
+    train_eval = None
+    if cfg.train_eval_windows:
+        fixed = WindowDataset(train_streams, arch, cfg.model.sensors, length, stride, data.remove_gravity)
+        pick = np.linspace(0, len(fixed) - 1, min(cfg.train_eval_windows, len(fixed))).astype(np.int64)
+        train_eval = DataLoader(Subset(fixed, pick.tolist()), batch_size=cfg.batch_size)
     seed_everything(cfg.seed)
     model = build_model(cfg.model)
     load_frozen_posenet(model, cfg.posenet)
+    if cfg.init_from:
+        from mario_fg.nets.registry import load_checkpoint
+
+        init_from_base(model, {k: v for k, v in load_checkpoint(cfg.init_from)["model"].items() if "posenet." not in k})
     model.to(device)
     net = torch.nn.parallel.DistributedDataParallel(model, find_unused_parameters=True) if world > 1 else model
     optim = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -137,7 +154,27 @@ def run_training(cfg: TrainConfig, train_streams=None, val_streams=None) -> dict
     if main:
         (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     val_loader = DataLoader(val_ds, batch_size=cfg.batch_size)
+
+    def evaluate(epoch: int, losses: list[float], seconds: float) -> dict:
+        metrics = window_metrics(arch, *predict(model, val_loader, device))
+        record = {"epoch": epoch, "train_loss": float(np.mean(losses)) if losses else float("nan"), "seconds": seconds, **metrics}
+        if train_eval is not None:
+            record.update({f"train_{k}": v for k, v in window_metrics(arch, *predict(model, train_eval, device)).items()})
+        return record
+
+    if cfg.init_from and not history:
+        record = evaluate(0, [], 0.0)
+        history.append(record)
+        best = record[SELECT_METRIC[arch]]
+        if main:
+            ck = {"config": cfg.to_dict(), "model": model.state_dict(), "optim": optim.state_dict(), "epoch": 0,
+                  "history": history, "best": best, "torch_rng": torch.get_rng_state()}
+            _save(ck, out / "best.pt")
+            _save(ck, last)
+            tqdm.write(f"[{arch}/{cfg.model.sensors}] epoch 0 (from {cfg.init_from}): " + " ".join(f"{k}={v:.4g}" for k, v in record.items() if k != "epoch"))
     for epoch in range(start_epoch, cfg.epochs):
+        if cfg.patience and history and epoch - _best_epoch(history, arch) >= cfg.patience:
+            break
         train_ds.set_epoch(epoch)
         net.train()
         t0 = time.time()
@@ -146,11 +183,9 @@ def run_training(cfg: TrainConfig, train_streams=None, val_streams=None) -> dict
         for b in tqdm(batches, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="batch", disable=not (main and cfg.progress), leave=False):
             x, y = default_collate([train_ds[int(i)] for i in b[rank::world]])
             losses.append(train_step(net, optim, arch, {k: v.to(device) for k, v in x.items()}, _to(y, device), epoch, cfg.nll_from_epoch))
-        pred, target = predict(model, val_loader, device)
-        metrics = window_metrics(arch, pred, target)
-        record = {"epoch": epoch + 1, "train_loss": float(np.mean(losses)) if losses else float("nan"), "seconds": time.time() - t0, **metrics}
+        record = evaluate(epoch + 1, losses, time.time() - t0)
         history.append(record)
-        score = metrics[SELECT_METRIC[arch]]
+        score = record[SELECT_METRIC[arch]]
         if main:
             ck = {"config": cfg.to_dict(), "model": model.state_dict(), "optim": optim.state_dict(), "epoch": epoch + 1,
                   "history": history, "best": min(best, score), "torch_rng": torch.get_rng_state()}

@@ -3,7 +3,8 @@
 * displacement models: RMSE per component and mean norm of the displacement error (m);
 * velocity models: RMSE and mean norm of the velocity error (m/s);
 * PoseNet: MPJPE (pelvis-relative, mm), PA-MPJPE (per-frame similarity Procrustes, mm) and the
-  mean geodesic joint-angle error over the 9 local rotations (deg).
+  mean geodesic joint-angle error over the 9 local rotations (deg); the gait PoseNet adds stance
+  (foot contact) F1 / precision / recall and the foot-velocity RMSE (m/s).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from mario_fg.nets.losses import gait_warmup
 from mario_fg.nets.rotations import sixd_to_matrix
 
 
@@ -57,11 +59,33 @@ def predict(model: torch.nn.Module, loader: DataLoader, device: torch.device) ->
     return out, np.concatenate([t.numpy() for t in tgts])
 
 
+def gait_metrics(contact_logit: np.ndarray, foot_vel: np.ndarray, contact: np.ndarray, foot_vel_gt: np.ndarray) -> dict[str, float]:
+    """Stance (foot contact) precision / recall / F1 over both feet, and the RMS error (m/s) of the
+    foot velocity relative to the device, over all samples and over the true stance samples."""
+    pred = contact_logit > 0.0
+    true = contact > 0.5
+    tp = float((pred & true).sum())
+    prec = tp / max(float(pred.sum()), 1.0)
+    rec = tp / max(float(true.sum()), 1.0)
+    err = np.linalg.norm(foot_vel - foot_vel_gt, axis=-1)
+    return {
+        "stance_f1": 2 * prec * rec / max(prec + rec, 1e-12), "stance_precision": prec, "stance_recall": rec,
+        "foot_vel_rmse_m_s": float(np.sqrt((err**2).mean())),
+        "stance_foot_vel_rmse_m_s": float(np.sqrt((err[true] ** 2).mean())) if true.any() else float("nan"),
+    }
+
+
 def window_metrics(arch: str, out: dict[str, np.ndarray], target) -> dict[str, float]:
-    """Metrics for ``arch`` from :func:`predict` results (see module docstring)."""
+    """Metrics for ``arch`` from :func:`predict` results (see module docstring); the gait PoseNet's
+    are computed after its warm-up samples (``losses.gait_warmup``)."""
     if arch == "posenet":
         n = out["pos"].shape[-2]
-        return pose_metrics(out["pos"].reshape(-1, n, 3), target["pos"].reshape(-1, n, 3), out["rot6d"].reshape(-1, n, 6), target["rot6d"].reshape(-1, n, 6))
+        if "contact" not in out:
+            return pose_metrics(out["pos"].reshape(-1, n, 3), target["pos"].reshape(-1, n, 3), out["rot6d"].reshape(-1, n, 6), target["rot6d"].reshape(-1, n, 6))
+        w = gait_warmup(out["pos"].shape[1])
+        m = pose_metrics(out["pos"][:, w:].reshape(-1, n, 3), target["pos"][:, w:].reshape(-1, n, 3),
+                         out["rot6d"][:, w:].reshape(-1, n, 6), target["rot6d"][:, w:].reshape(-1, n, 6))
+        return {**m, **gait_metrics(out["contact"][:, w:], out["foot_vel"][:, w:], target["contact"][:, w:], target["foot_vel"][:, w:])}
     err = (out["mean"] - target).reshape(-1, 3)
     unit = "m" if arch in ("tlio", "eqnio") else "m_s"
     rmse = np.sqrt((err**2).mean(0))

@@ -60,6 +60,7 @@ def test_dataset_is_deterministic_per_epoch(tiny_streams) -> None:
 def test_streams_cache_round_trip(tiny_bench, tmp_path) -> None:
     f = split_files(tiny_bench, "val")[0]
     a = cached_streams(f, "gyro", tmp_path)
-    assert len(list((tmp_path / "streams").glob("*.npz"))) == 1
+    assert len([d for d in (tmp_path / "streams").iterdir() if (d / "done").exists()]) == 1
     b = cached_streams(f, "gyro", tmp_path)
     assert np.array_equal(a.R, b.R) and np.array_equal(a.p, b.p)
+    assert isinstance(b.R, np.memmap) and b.R.dtype == np.float32 and b.p.dtype == np.float64

@@ -12,6 +12,7 @@ from mario_fg.nets.models import (
     SENSOR_SETS,
     EqNIO,
     ModelConfig,
+    PoseNet,
     build_model,
     stream_channels,
 )
@@ -45,7 +46,7 @@ def test_fusion_ablations(fusion: str) -> None:
     model = build_model(ModelConfig(arch="tlio", sensors="all", fusion=fusion, width=8, enc_width=8, fused_width=16, pose_hidden=16))
     assert model(batch("tlio", "all"))["mean"].shape == (2, 3)
     if fusion == "early":
-        assert model.inputs.out_channels == 6 + 6 + 1 + 2 + 54
+        assert model.inputs.out_channels == 6 + 6 + 1 + 2 + PoseNet.out_channels
 
 
 def test_posenet_shapes_and_causality() -> None:
