@@ -101,7 +101,7 @@ class EstimatorSpec:
         if not (np.isfinite(self.lag_s) and self.lag_s > 0):
             raise InputError(f"fixed-lag window {self.lag_s!r} s must be a finite number > 0")
         if self.method == "classical" and self.sensors not in ANALYTIC_SENSOR_SETS:
-            raise InputError(f"sensor set '{self.sensors}' has no analytic factors: the pose prior needs a network method")
+            raise InputError(f"sensor set '{self.sensors}' has no analytic factors: the pose prior needs --method network, network-fused, graph-fused or hybrid")
         if self.smoother != "batch" and self.method != "classical":
             raise InputError(f"smoother '{self.smoother}' is for the classical graph; {self.method} runs the batch graph")
         if (self.imu_rate or self.covariances) and (self.method in ("strapdown", "network") or self.smoother != "batch"):

@@ -86,7 +86,8 @@ def test_estimate_then_evaluate(tmp_path, capsys):
     # (with the magnetometer) cost horizontal accuracy (docs/graph.md)
     for method in ("strapdown", "classical"):
         est = tmp_path / f"{method}.tum"
-        assert main(["estimate", str(rec_path), "--method", method, "--sensors", "baro", "--out", str(est), "--quiet"]) == 0
+        # benchmark protocol (true start state): scored without alignment below
+        assert main(["estimate", str(rec_path), "--method", method, "--sensors", "baro", "--init-from-truth", "--out", str(est), "--quiet"]) == 0
         assert "x real time" in capsys.readouterr().out
         assert main(["evaluate", "--est", str(est), "--gt", str(rec_path), "--json", str(tmp_path / f"{method}.json")]) == 0
         results[method] = json.loads((tmp_path / f"{method}.json").read_text())
