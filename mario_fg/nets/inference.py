@@ -4,7 +4,7 @@ The paper's ``network`` variant: TLIO/EqNIO displacements over consecutive 1 s w
 chained (each rotated from the heading frame of its first state into W); RoNIN velocities
 (heading frame, every 0.1 s) and AirIO body-frame velocities (every 9 samples) are rotated
 into W with the estimated attitude and summed. Attitude at test time comes from the
-estimator (``orient``: the IMU + magnetometer smoother; ``gyro``: gyro integration), never
+estimator (``imu``: gyro + accelerometer; ``orient``: the IMU + magnetometer smoother; ``gyro``: gyro integration), never
 from ground truth; the start state is :func:`mario_fg.estimate.strapdown.initial_state`.
 """
 
@@ -22,10 +22,12 @@ from mario_fg.estimate.strapdown import NavState, initial_state
 from mario_fg.geometry import heading, rot_z, wxyz_from_rotation
 from mario_fg.nets.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
 from mario_fg.nets.models import SENSOR_SETS
-from mario_fg.nets.registry import load_checkpoint, load_model
+from mario_fg.nets.registry import load_checkpoint, load_model, model_config
 
 WINDOW = {"tlio": 200, "eqnio": 200, "ronin": 200, "airio": 1000}
 """Input window length (samples at 200 Hz) of each backbone."""
+TEST_ORIENTATIONS: tuple[str, ...] = ("imu", "orient", "gyro")
+"""Test-time attitude sources (never ground truth)."""
 RONIN_STRIDE = 20
 AIRIO_OUTPUTS = 112
 BATCH = 64
@@ -84,7 +86,7 @@ def network_trajectory(rec: Recording, model_name: str, orientation: str = "orie
         raise InputError("recording has no magnetometer: use orientation 'imu' or 'gyro'")
     ckpt = load_checkpoint(model_name)
     cfg = ckpt["config"]
-    arch, sensors = cfg["model"]["arch"], cfg["model"]["sensors"]
+    arch, sensors = model_config(ckpt).arch, model_config(ckpt).sensors
     if arch == "posenet":
         raise ValueError("posenet predicts poses, not a trajectory; choose a backbone")
     start = initial_state(rec) if start is None else start
