@@ -1,16 +1,17 @@
-"""Trajectories from the shipped networks on held-out simulated recordings vs IMU integration.
+"""Held-out trajectories of the shipped networks through ``mario_fg.pipeline.estimate`` (benchmark protocol).
 
-    python scripts/net_eval.py [--models tlio-base ...] [--split test] [--orientation orient]
+    python scripts/net_eval.py [--backbones tlio airio] [--sensors base pose all] [--methods network]
+        [--attitude auto] [--per-subject 1] [--out results/nets_eval]
 
-Per test recording (subjects unseen in training), the network's outputs are integrated with
-the *estimated* attitude (``--orientation``, default the mario_fg.orient smoother, anchored to
-the true first attitude), from the true initial position:
-* TLIO / EqNIO: consecutive 1 s windows, p_{k+1} = p_k + R_z(theta_k) d_k (evaluated at 1 Hz);
-* RoNIN: velocity every 0.1 s, v_W = R_z(theta) v_H, Euler-integrated;
-* AirIO: body velocity every 9 samples (45 ms), v_W = R v_B, Euler-integrated.
-Baselines on the same instants: strapdown integration of the primary IMU from the true initial
-state (mario_fg.estimate.strapdown), and "stand still" (the initial position throughout).
-ATE = sqrt(mean |p_hat - p|^2), m, no alignment. Writes results/nets_eval_<orientation>.json / .md.
+Test split of the benchmark protocol (``mario_fg.sim.benchmark.PROTOCOL``: 10 people unseen in
+training and validation, 300-s recordings; ``--per-subject 1`` takes the first recording of each
+test subject, 2 takes both). Every cell is ``pipeline.estimate(rec, EstimatorSpec(method,
+sensors, backbone, init_from_truth=True, attitude))``: the true start state, then no ground truth;
+the recording is reduced to the streams the sensor set names. ATE (m), horizontal / vertical ATE
+and heading RMSE (deg) with no alignment (``mario_fg.eval.evaluate_trajectories``). Per cell the
+change of ATE against Base of the same backbone and method is reported as the mean over recordings
+of the per-recording change, with the number of recordings where the set beats Base.
+Writes ``<out>.json`` and ``<out>.md``.
 """
 
 from __future__ import annotations
@@ -18,79 +19,100 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train_shipped import DATA
-
+from mario_fg.atomic import write_text_atomic
 from mario_fg.data.h5format import load_recording
-from mario_fg.data.resample import resample
-from mario_fg.estimate.strapdown import strapdown
-from mario_fg.eval.metrics import ate as ate_hv
-from mario_fg.nets.inference import integrate
-from mario_fg.nets.registry import list_models, load_checkpoint, load_model
-from mario_fg.train.dataset import benchmark_root, cached_streams, split_files
+from mario_fg.eval import evaluate_trajectories
+from mario_fg.data.trajectory import ground_truth_trajectory
+from mario_fg.pipeline import EstimatorSpec, estimate
+from mario_fg.sim.benchmark import PROTOCOL, protocol_root
+from mario_fg.train.config import default_cache_dir
+from mario_fg.train.dataset import split_files
+
+KEYS = ("ate", "ate_h", "ate_v", "heading_rmse_deg")
 
 
-def ate(p_hat: np.ndarray, p: np.ndarray) -> float:
-    return float(ate_hv(p_hat, p)[0])
+def test_files(per_subject: int) -> list[Path]:
+    """The protocol's test recordings, at most ``per_subject`` per test subject (in list order)."""
+    files, seen = [], {}
+    for f in split_files(protocol_root(default_cache_dir()), "test"):
+        subj = f.name.split("_")[0]
+        if seen.get(subj, 0) < per_subject:
+            files.append(f)
+            seen[subj] = seen.get(subj, 0) + 1
+    return files
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--models", nargs="*", default=None)
-    ap.add_argument("--split", default="test")
-    ap.add_argument("--orientation", default="orient", choices=("orient", "gyro", "gt"))
-    ap.add_argument("--out", default="", help="default results/nets_eval_<orientation>.json (and .md)")
+    ap.add_argument("--backbones", nargs="+", default=["tlio", "airio"])
+    ap.add_argument("--sensors", nargs="+", default=["base", "pose", "all"])
+    ap.add_argument("--methods", nargs="+", default=["network"])
+    ap.add_argument("--attitude", default="auto")
+    ap.add_argument("--per-subject", type=int, default=1)
+    ap.add_argument("--out", default="results/nets_eval")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    names = args.models or [m for m in list_models() if m != "posenet"]
-    root = benchmark_root(DATA)
-    files = split_files(root, args.split)
-    per_rec = []
+    files = test_files(args.per_subject)
+    rows = []
     for f in files:
-        st = cached_streams(f, args.orientation, DATA.resolved_cache())
         rec = load_recording(f)
-        t = resample(rec, 200.0).t
-        sd = strapdown(rec)
-        p_sd = np.column_stack([np.interp(t, sd.t, sd.p[:, k]) for k in range(3)])
-        row = {"file": f.name, "duration_s": round(len(st) / 200.0, 1), "path_length_m": float(np.linalg.norm(np.diff(st.p, axis=0), axis=1).sum()), "models": {}}
-        for name in names:
-            cfg = load_checkpoint(name)["config"]["model"]
-            idx, p_hat = integrate(load_model(name), st, cfg["arch"], cfg["sensors"], DATA.remove_gravity)
-            row["models"][name] = {"ate_m": ate(p_hat, st.p[idx]), "strapdown_ate_m": ate(p_sd[idx], st.p[idx]),
-                                   "stand_still_ate_m": ate(np.repeat(st.p[idx[:1]], len(idx), 0), st.p[idx])}
-        per_rec.append(row)
-        print(f.name, {k: round(v["ate_m"], 3) for k, v in row["models"].items()}, flush=True)
+        gt = ground_truth_trajectory(rec.ground_truth)
+        row = {"file": f.name, "duration_s": round(float(gt.t[-1] - gt.t[0]), 1), "cells": {}}
+        for method in args.methods:
+            for bb in args.backbones:
+                for s in args.sensors:
+                    t0 = time.perf_counter()
+                    spec = EstimatorSpec(method=method, sensors=s, backbone=bb, init_from_truth=True, attitude=args.attitude)
+                    ev = evaluate_trajectories(estimate(rec, spec).trajectory, gt)
+                    row["path_length_m"] = ev.path_length_m
+                    row["cells"][f"{method}/{bb}/{s}"] = {**{k: float(ev.metrics[k]) for k in KEYS}, "seconds": round(time.perf_counter() - t0, 1)}
+        rows.append(row)
+        print(f.name, {k: round(v["ate"], 2) for k, v in row["cells"].items()}, flush=True)
     summary = {}
-    for name in names:
-        summary[name] = {k: float(np.mean([r["models"][name][k] for r in per_rec])) for k in ("ate_m", "strapdown_ate_m", "stand_still_ate_m")}
-    out = {"command": "python scripts/net_eval.py " + " ".join(sys.argv[1:]), "split": args.split, "orientation": args.orientation,
-           "alignment": "none (true initial state)", "mean_over_recordings": summary, "recordings": per_rec}
-    path = Path(args.out or f"results/nets_eval_{args.orientation}.json")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=2) + "\n")
+    for cell in rows[0]["cells"]:
+        method, bb, s = cell.split("/")
+        vals = {k: [r["cells"][cell][k] for r in rows] for k in KEYS}
+        base = [r["cells"][f"{method}/{bb}/base"]["ate"] for r in rows] if f"{method}/{bb}/base" in rows[0]["cells"] else None
+        d = {**{k: float(np.mean(v)) for k, v in vals.items()}, "ate_std": float(np.std(vals["ate"]))}
+        if base is not None and s != "base":
+            change = [100.0 * (a / b - 1.0) for a, b in zip(vals["ate"], base)]
+            d["ate_change_pct_mean"] = float(np.mean(change))
+            d["ate_change_pct_of_means"] = float(100.0 * (np.mean(vals["ate"]) / np.mean(base) - 1.0))
+            d["beats_base"] = int(sum(c < 0 for c in change))
+        summary[cell] = d
+    out = {
+        "command": "python scripts/net_eval.py " + " ".join(sys.argv[1:]),
+        "protocol": {"benchmark": f"mario_fg.sim.benchmark.PROTOCOL (seed {PROTOCOL.seed})", "split": "test",
+                     "recordings": len(rows), "init_from_truth": True, "alignment": "none", "attitude": args.attitude},
+        "summary": summary, "recordings": rows,
+    }
+    write_text_atomic(f"{args.out}.json", json.dumps(out, indent=2) + "\n")
     lines = [
-        f"# Network trajectories on the {args.split} split, attitude from `{args.orientation}`",
+        "# Networks on the held-out test split (benchmark protocol, `mario_fg.pipeline.estimate`)",
         "",
-        f"Generated by `{out['command']}`. {len(per_rec)} recordings of {per_rec[0]['duration_s']:.0f} s (subjects unseen in",
-        "training); ATE in m, no alignment, from the true initial state; mean over recordings.",
+        f"Generated by `{out['command']}`. {len(rows)} recordings of {rows[0]['duration_s']:.0f} s, one per test subject",
+        f"(unseen in training and validation), path length {np.mean([r['path_length_m'] for r in rows]):.0f} m on average;",
+        f"true start state, then no ground truth; attitude `{args.attitude}`; no alignment. ATE mean ± std over recordings (m);",
+        "change vs Base: mean over recordings of the per-recording change, and how many recordings beat Base.",
         "",
-        "| model | ATE | " + " | ".join(r["file"].removesuffix(".h5") for r in per_rec) + " |",
-        "|---|---|" + "---|" * len(per_rec),
+        "| method | backbone | sensors | ATE (m) | ATE-H | ATE-V | heading RMSE (deg) | vs Base | beats Base |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for name, s in summary.items():
-        lines.append(f"| {name} | {s['ate_m']:.2f} | " + " | ".join(f"{r['models'][name]['ate_m']:.2f}" for r in per_rec) + " |")
-    first = names[0]
-    for label, key in (("strapdown (IMU integration)", "strapdown_ate_m"), ("stand still", "stand_still_ate_m")):
-        lines.append(f"| {label} | {summary[first][key]:.2f} | " + " | ".join(f"{r['models'][first][key]:.2f}" for r in per_rec) + " |")
+    for cell, d in summary.items():
+        method, bb, s = cell.split("/")
+        vs = f"{d['ate_change_pct_mean']:+.0f} %" if "ate_change_pct_mean" in d else "-"
+        beats = f"{d['beats_base']}/{len(rows)}" if "beats_base" in d else "-"
+        lines.append(f"| {method} | {bb} | {s} | {d['ate']:.2f} ± {d['ate_std']:.2f} | {d['ate_h']:.2f} | {d['ate_v']:.2f} | "
+                     f"{d['heading_rmse_deg']:.1f} | {vs} | {beats} |")
     lines.append("")
-    path.with_suffix(".md").write_text("\n".join(lines))
-    for name, s in summary.items():
-        print(f"{name:14s} ATE {s['ate_m']:.3f} m  strapdown {s['strapdown_ate_m']:.1f} m  stand still {s['stand_still_ate_m']:.2f} m")
+    write_text_atomic(f"{args.out}.md", "\n".join(lines))
+    print("\n".join(lines))
     return 0
 
 

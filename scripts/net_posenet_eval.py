@@ -1,12 +1,17 @@
-"""PoseNet on held-out simulated subjects: MPJPE, PA-MPJPE (mm) and joint-angle error (deg).
+"""PoseNet on held-out simulated subjects: pose (MPJPE, PA-MPJPE, joint angle) and gait (stance, foot velocity).
 
     python scripts/net_posenet_eval.py [--model posenet] [--split test]
 
-Data: the shipped models' simulated benchmark (scripts/train_shipped.py DATA), test subjects
-unseen in training. Non-overlapping 200-sample (1 s) windows, PoseNet's state reset per window.
-Input attitude (the up vector): ground truth ("gt", as in training) and the mario_fg.orient
-estimate ("orient", the honest test-time setting). Reference: a constant predictor, the mean
-pose of the training windows. Writes results/posenet.json and .md.
+Data: the benchmark protocol (scripts/train_shipped.py DATA; test subjects unseen in training and
+validation). Non-overlapping 400-sample (2 s) windows, PoseNet's state reset per window, metrics
+after the first 50 samples (``nets.losses.gait_warmup``). Input attitude (the up vector): ground truth
+("gt", as in training) and the primary-IMU-only estimate ("imu", the honest test-time setting of
+Base). References: a constant predictor (the mean pose, mean foot velocity and majority contact of the
+training windows). Gait figures: stance F1 over both feet (contact probability > 0.5); stance-foot
+agreement on single-support samples (the predicted stance foot = the one with the higher contact
+probability); the stance-leg head-velocity cue of mario_fg.graph.gait, v_H = -u_stance (m/s RMS over
+samples with a foot on the ground and the head moving faster than 0.3 m/s, against the true head
+velocity in the heading frame). Writes results/posenet.json and .md.
 """
 
 from __future__ import annotations
@@ -23,9 +28,30 @@ from torch.utils.data import DataLoader
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from train_shipped import DATA
 
+from mario_fg.nets.losses import gait_warmup
 from mario_fg.nets.registry import load_model
 from mario_fg.train.dataset import WindowDataset, load_split
 from mario_fg.train.metrics import predict, window_metrics
+
+WINDOW = 400
+
+
+def gait_cue_figures(pred: dict, target: dict) -> dict[str, float]:
+    """Stance-foot agreement (single support) and the stance-leg velocity cue's RMS error (m/s)."""
+    w = gait_warmup(WINDOW)
+    c, cp = target["contact"][:, w:].reshape(-1, 2), pred["contact"][:, w:].reshape(-1, 2)
+    u, up = target["foot_vel"][:, w:].reshape(-1, 2, 3), pred["foot_vel"][:, w:].reshape(-1, 2, 3)
+    single = c.sum(1) == 1
+    stance_true, stance_pred = np.argmax(c, 1), np.argmax(cp, 1)
+    rows = np.arange(len(c))
+    v_true = -u[rows, stance_true]
+    v_hat = -up[rows, stance_pred]
+    moving = (c.sum(1) >= 1) & (np.linalg.norm(v_true, axis=1) > 0.3)
+    return {
+        "stance_foot_agreement": float(np.mean(stance_pred[single] == stance_true[single])),
+        "velocity_cue_rmse_m_s": float(np.sqrt(np.mean(np.sum((v_hat[moving] - v_true[moving]) ** 2, 1)))),
+        "head_speed_rms_m_s": float(np.sqrt(np.mean(np.sum(v_true[moving] ** 2, 1)))),
+    }
 
 
 def main() -> int:
@@ -37,20 +63,20 @@ def main() -> int:
     torch.set_num_threads(1)
     model = load_model(args.model)
     rows = {}
-    train = WindowDataset(load_split(DATA, "train", "gt"), "posenet", "base", 200, 200)
+    train = WindowDataset(load_split(DATA, "train", "gt"), "posenet", "base", WINDOW, 5 * WINDOW)
     ys = [train[i][1] for i in range(len(train))]
-    mean_pos = torch.stack([y["pos"] for y in ys]).mean((0, 1))
-    mean_rot = torch.stack([y["rot6d"] for y in ys]).mean((0, 1))
-    for orientation in ("gt", "orient"):
+    mean = {k: torch.stack([y[k] for y in ys]).mean((0, 1)).numpy() for k in ("pos", "rot6d", "foot_vel", "contact")}
+    for orientation in ("gt", "imu"):
         streams = load_split(DATA, args.split, orientation)
-        ds = WindowDataset(streams, "posenet", "base", 200, 200)
+        ds = WindowDataset(streams, "posenet", "base", WINDOW, WINDOW)
         pred, target = predict(model, DataLoader(ds, batch_size=64), torch.device("cpu"))
-        rows[orientation] = {**window_metrics("posenet", pred, target), "windows": len(ds), "recordings": len(streams)}
+        rows[orientation] = {**window_metrics("posenet", pred, target), **gait_cue_figures(pred, target), "windows": len(ds), "recordings": len(streams)}
         print(orientation, rows[orientation], flush=True)
-    const = {"pos": np.broadcast_to(mean_pos.numpy(), target["pos"].shape).copy(), "rot6d": np.broadcast_to(mean_rot.numpy(), target["rot6d"].shape).copy()}
-    rows["mean_pose"] = {**window_metrics("posenet", const, target), "windows": len(ds), "recordings": len(streams)}
+    const = {k: np.broadcast_to(v, target[k].shape).copy() for k, v in mean.items()}
+    const["contact"] = np.where(const["contact"] > 0.5, 10.0, -10.0)  # majority contact, as logits
+    rows["mean_pose"] = {**window_metrics("posenet", const, target), **gait_cue_figures(const, target), "windows": len(ds), "recordings": len(streams)}
     result = {"command": "python scripts/net_posenet_eval.py " + " ".join(sys.argv[1:]), "model": args.model, "split": args.split,
-              "data": {k: getattr(DATA, k) for k in ("sim_subjects", "sim_recordings_per_subject", "sim_duration", "sim_seed")},
+              "data": {"root": DATA.root, "benchmark": "mario_fg.sim.benchmark.PROTOCOL"},
               "results": rows}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -59,17 +85,20 @@ def main() -> int:
         "# PoseNet on held-out simulated subjects",
         "",
         (f"Generated by `{result['command']}` (model `{args.model}`, split `{args.split}`: "
-        f"{rows['gt']['recordings']} recordings, {rows['gt']['windows']} windows of 1 s)."),
-        "Simulated benchmark: " + ", ".join(f"{k}={v}" for k, v in result["data"].items()) + ".",
+        f"{rows['gt']['recordings']} recordings of the benchmark protocol, {rows['gt']['windows']} windows of 2 s)."),
         "MPJPE: pelvis-relative joint positions; PA-MPJPE: per-frame similarity Procrustes; angle: mean",
-        "geodesic error of the 9 local joint rotations (pelvis in the device's heading frame).",
+        "geodesic error of the 9 local joint rotations (pelvis in the device's heading frame). Gait: stance F1",
+        "(both feet), stance-foot agreement on single support, foot velocity relative to the head (RMS, m/s),",
+        "and the stance-leg head-velocity cue v_H = -u_stance (RMS error while walking, m/s; see the docstring).",
         "",
-        "| predictor | MPJPE (mm) | PA-MPJPE (mm) | joint angle (deg) |",
-        "|---|---|---|---|",
+        "| predictor | MPJPE (mm) | PA-MPJPE (mm) | joint angle (deg) | stance F1 | stance foot agreement | foot vel RMSE (m/s) | velocity cue RMSE (m/s) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for o, r in rows.items():
-        label = {"gt": "PoseNet, ground-truth attitude", "orient": "PoseNet, estimated attitude (mario_fg.orient)", "mean_pose": "constant mean training pose (reference)"}[o]
-        lines.append(f"| {label} | {r['mpjpe_mm']:.1f} | {r['pa_mpjpe_mm']:.1f} | {r['angle_deg']:.2f} |")
+        label = {"gt": "PoseNet, ground-truth attitude", "imu": "PoseNet, primary-IMU attitude (`imu`)", "mean_pose": "constant mean training pose / velocity, majority contact (reference)"}[o]
+        lines.append(f"| {label} | {r['mpjpe_mm']:.1f} | {r['pa_mpjpe_mm']:.1f} | {r['angle_deg']:.2f} | {r['stance_f1']:.3f} | "
+                     f"{r['stance_foot_agreement']:.3f} | {r['foot_vel_rmse_m_s']:.2f} | {r['velocity_cue_rmse_m_s']:.2f} |")
+    lines.append(f"\nHead speed while walking (RMS, the scale of the velocity cue): {rows['imu']['head_speed_rms_m_s']:.2f} m/s.")
     lines += ["", "Paper (Nymeria, real data, not comparable): PoseNet MPJPE 101.24 mm, PA-MPJPE 78.71 mm.", ""]
     out.with_suffix(".md").write_text("\n".join(lines))
     return 0

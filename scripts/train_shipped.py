@@ -52,13 +52,14 @@ class Budget(NamedTuple):
 
 
 BUDGET: dict[str, Budget] = {
-    "posenet": Budget(15, 1920, 3, 800),
-    "tlio": Budget(20, 6400, 3, 200),
-    "airio": Budget(20, 1600, 3, 1000),
-    "ronin": Budget(20, 3200, 3, 200),
-    "eqnio": Budget(20, 6400, 3, 200),
+    "posenet": Budget(6, 1920, 2, 800),
+    "tlio": Budget(12, 6400, 2, 200),
+    "airio": Budget(10, 1600, 2, 1000),
+    "ronin": Budget(12, 3200, 2, 200),
+    "eqnio": Budget(12, 6400, 2, 200),
 }
-"""Sized for this shared 2-core CPU (several jobs at once, load 8-9): about 1 min per epoch each."""
+"""Sized for this shared 2-core CPU (five agents, load 9-11; each job gets 5-15 % of a core): 1-3 min
+of wall time per epoch per job."""
 TRAIN_EVAL_WINDOWS = 1000
 
 
