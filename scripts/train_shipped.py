@@ -158,7 +158,7 @@ def main() -> int:
         init = str(Path(args.runs) / f"{plan.arch}-base" / "best.pt") if plan.sensors != "base" else ""
         model = ModelConfig(arch=plan.arch, sensors=plan.sensors, fusion=plan.fusion)
         cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity, val_stride=budget.val_stride), out=str(run_dir),
-                          epochs=budget.epochs, batch_size=64, lr=1e-3, nll_from_epoch=2, seed=SEED, device="cpu",
+                          epochs=budget.epochs, batch_size=64, lr=1e-3, loss="mse+sigma", seed=SEED, device="cpu",
                           posenet=posenet, threads=args.threads, max_train_windows=budget.windows, progress=not args.quiet,
                           patience=budget.patience, train_eval_windows=TRAIN_EVAL_WINDOWS, init_from=init if plan.fusion == "gated" and plan.remove_gravity else "")
         run_training(cfg, train, val)

@@ -51,6 +51,19 @@ def tlio_loss(out: dict[str, torch.Tensor], target: torch.Tensor, use_nll: bool)
     return gaussian_nll(out["mean"], out["logstd"], target, out.get("yaw"))
 
 
+SIGMA_WEIGHT = 0.01
+"""Weight of the sigma head's NLL in :func:`mse_sigma_loss`."""
+
+
+def mse_sigma_loss(out: dict[str, torch.Tensor], target: torch.Tensor) -> torch.Tensor:
+    """TLIO / EqNIO / RoNIN with one loss throughout: MSE on the mean, plus ``SIGMA_WEIGHT`` x the
+    Gaussian NLL with the mean (and EqNIO's frame) detached, which trains only the log-sigma head
+    to the residuals (the learned factors' covariance) without pulling on the mean."""
+    yaw = out.get("yaw")
+    nll = gaussian_nll(out["mean"].detach(), out["logstd"], target, None if yaw is None else yaw.detach())
+    return mse(out["mean"], target) + SIGMA_WEIGHT * nll
+
+
 def airio_loss(out: dict[str, torch.Tensor], target: torch.Tensor, use_nll: bool = True) -> torch.Tensor:
     """AirIO: 100 * Huber(delta = 0.005) on body velocity + 1e-4 * NLL (docs/networks.md)."""
     loss = 100.0 * F.huber_loss(out["mean"], target, delta=0.005)

@@ -73,6 +73,8 @@ class TrainConfig:
     lr: float = 1e-3
     weight_decay: float = 1e-4
     nll_from_epoch: int = 1
+    loss: str = "mse-then-nll"
+    """TLIO / EqNIO / RoNIN loss: ``mse-then-nll`` or ``mse+sigma`` (``nets.losses.mse_sigma_loss``: one loss throughout)."""
     seed: int = 0
     device: str = "auto"
     posenet: str = ""

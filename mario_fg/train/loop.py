@@ -27,7 +27,7 @@ from torch.utils.data import DataLoader, Subset
 from torch.utils.data._utils.collate import default_collate
 from tqdm import tqdm
 
-from mario_fg.nets.losses import airio_loss, gait_posenet_loss, posenet_loss, tlio_loss
+from mario_fg.nets.losses import airio_loss, gait_posenet_loss, mse_sigma_loss, posenet_loss, tlio_loss
 from mario_fg.nets.models import build_model, init_from_base, posenet_submodule
 from mario_fg.train.config import TrainConfig
 from mario_fg.train.dataset import WindowDataset, load_split
@@ -55,14 +55,17 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def compute_loss(arch: str, out: dict[str, torch.Tensor], y, epoch: int, nll_from_epoch: int) -> torch.Tensor:
-    """The training loss of ``arch`` (see :mod:`mario_fg.nets.losses`)."""
+def compute_loss(arch: str, out: dict[str, torch.Tensor], y, epoch: int, nll_from_epoch: int, loss: str = "mse-then-nll") -> torch.Tensor:
+    """The training loss of ``arch`` (see :mod:`mario_fg.nets.losses`); ``loss`` (TLIO / EqNIO / RoNIN):
+    ``mse-then-nll`` (MSE for ``nll_from_epoch`` epochs, then NLL) or ``mse+sigma`` (one loss throughout)."""
     if arch == "posenet":
         if "contact" in out:
             return gait_posenet_loss(out, y)[0]
         return posenet_loss(out["pos"], out["rot6d"], y["pos"], y["rot6d"])[0]
     if arch == "airio":
         return airio_loss(out, y)
+    if loss == "mse+sigma":
+        return mse_sigma_loss(out, y)
     return tlio_loss(out, y, use_nll=epoch >= nll_from_epoch)
 
 
@@ -90,10 +93,10 @@ def load_frozen_posenet(model: torch.nn.Module, ref: str) -> None:
     sub.load_state_dict(load_checkpoint(ref)["model"])
 
 
-def train_step(model, optim, arch: str, x: dict, y, epoch: int, nll_from_epoch: int) -> float:
+def train_step(model, optim, arch: str, x: dict, y, epoch: int, nll_from_epoch: int, loss_kind: str = "mse-then-nll") -> float:
     """One optimiser step; returns the loss."""
     optim.zero_grad(set_to_none=True)
-    loss = compute_loss(arch, model(x), y, epoch, nll_from_epoch)
+    loss = compute_loss(arch, model(x), y, epoch, nll_from_epoch, loss_kind)
     loss.backward()
     torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 10.0)
     optim.step()
@@ -182,7 +185,7 @@ def run_training(cfg: TrainConfig, train_streams=None, val_streams=None) -> dict
         losses = []
         for b in tqdm(batches, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="batch", disable=not (main and cfg.progress), leave=False):
             x, y = default_collate([train_ds[int(i)] for i in b[rank::world]])
-            losses.append(train_step(net, optim, arch, {k: v.to(device) for k, v in x.items()}, _to(y, device), epoch, cfg.nll_from_epoch))
+            losses.append(train_step(net, optim, arch, {k: v.to(device) for k, v in x.items()}, _to(y, device), epoch, cfg.nll_from_epoch, cfg.loss))
         record = evaluate(epoch + 1, losses, time.time() - t0)
         history.append(record)
         score = record[SELECT_METRIC[arch]]

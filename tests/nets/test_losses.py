@@ -60,3 +60,19 @@ def test_posenet_loss_hand() -> None:
     assert math.isclose(float(parts["ang"]), l_ang, rel_tol=1e-5)
     assert math.isclose(float(parts["vel"]), l_vel, rel_tol=1e-5)
     assert math.isclose(float(total), 0.05 * l_pos + 0.05 * l_ang + l_vel, rel_tol=1e-5)
+
+
+def test_mse_sigma_loss_trains_sigma_without_pulling_the_mean() -> None:
+    import torch as _t
+
+    from mario_fg.nets.losses import mse, mse_sigma_loss
+
+    g = _t.Generator().manual_seed(0)
+    mean = _t.randn(8, 3, generator=g, requires_grad=True)
+    logstd = _t.randn(8, 3, generator=g, requires_grad=True)
+    target = _t.randn(8, 3, generator=g)
+    mse_sigma_loss({"mean": mean, "logstd": logstd}, target).backward()
+    mean2 = mean.detach().clone().requires_grad_(True)
+    mse(mean2, target).backward()
+    assert _t.allclose(mean.grad, mean2.grad)
+    assert logstd.grad.abs().sum() > 0
