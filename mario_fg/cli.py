@@ -32,8 +32,15 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with one-line errors (``mario-fg CMD: error: argument --x: ...``, exit 2), no usage dump."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="mario-fg",
         description="Camera-free head tracking from head-worn IMUs, magnetometer and barometer.",
     )
@@ -77,7 +84,10 @@ def main(argv: list[str] | None = None) -> int:
     prog = "mario-fg"
     try:
         parser = build_parser()
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help (0) or a bad option (2), already printed
+            return int(exc.code or 0)
         prog = f"mario-fg {args.command}"
         _one_line_warnings(args.command)
         check_declared_paths(args)

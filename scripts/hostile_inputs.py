@@ -358,7 +358,7 @@ def build_cases(d: Path, seed: int) -> list[Case]:
         expect = "ok" if role == "ground_truth" else "either"  # the estimate needs no ground truth
         add(Case(f"{role}: last timestamp 30 years late (estimate)", 3, ["estimate", path, "--method", "classical", "--sensors", "all", "--out", S(d / "o.tum"), "--quiet"], expect, ("gap", "late", "cover"), limit_s=90))
     add(Case("imu: last timestamp 30 years late (info)", 3, ["info", S(d / "late_imu.h5")], "either", ("gap", "late")))
-    add(Case("ground truth 30 years late (evaluate)", 3, ["evaluate", "--est", S(est_tum), "--gt", S(d / "late_ground_truth.h5")], "either", ("gap", "ground")))
+    add(Case("ground truth 30 years late (evaluate)", 3, ["evaluate", "--est", S(est_tum), "--gt", S(d / "late_ground_truth.h5")], "ok"))
 
     # -- class 3: noise attributes -------------------------------------------------------------
     for label, value in (("zero", 0.0), ("NaN", np.nan), ("negative", -1e-3), ("inf", np.inf)):
@@ -403,11 +403,11 @@ def build_cases(d: Path, seed: int) -> list[Case]:
         "T_B_Device 3x3": json.dumps({"T_B_Device": np.eye(3).tolist()}),
         "T_B_Device not rigid": json.dumps({"T_B_Device": (2 * np.eye(4)).tolist()}),
         "T_B_Device NaN": json.dumps({"T_B_Device": [[float("nan")] * 4] * 4}).replace("NaN", "NaN"),
-        "imu name a dict": json.dumps({"imu": {"a": 1}}),
         "calibration empty file": "",
     }
     for i, (label, text) in enumerate(calibs.items()):
-        add(Case(f"TLIO {label}", 3, ["info", tlio_variant(f"tlio_c{i}", text)], "error", ("calibration", "t_b_device")))
+        add(Case(f"TLIO {label}", 3, ["info", tlio_variant(f"tlio_c{i}", text)], "error", ("calibration", "t_b_device", "json")))
+    add(Case("TLIO imu name a dict (ignored)", 3, ["info", tlio_variant("tlio_name", json.dumps({"imu": {"a": 1}}))], "ok"))
     edits = {
         "zero quaternion rows": lambda a: (a.__setitem__((slice(100, 110), slice(7, 11)), 0.0), a)[1],
         "NaN quaternion": lambda a: (a.__setitem__((50, 7), np.nan), a)[1],
@@ -418,7 +418,7 @@ def build_cases(d: Path, seed: int) -> list[Case]:
         "1-D array": lambda a: a[:, 0],
     }
     for i, (label, fn) in enumerate(edits.items()):
-        add(Case(f"TLIO {label}", 3, ["estimate", tlio_variant(f"tlio_e{i}", edit=fn), "--method", "strapdown", "--out", S(d / "o.tum")], "error", ("imu0_resampled", "quaternion", "ts_us", "gyr", "npy")))
+        add(Case(f"TLIO {label}", 3, ["estimate", tlio_variant(f"tlio_e{i}", edit=fn), "--method", "strapdown", "--out", S(d / "o.tum")], "error", ("nan", "quaternion", "ts_us", "(n, 17)", "npy")))
 
     # -- class 3: BROAD -------------------------------------------------------------------------
     def broad_variant(name: str, fn) -> str:
@@ -437,15 +437,24 @@ def build_cases(d: Path, seed: int) -> list[Case]:
     ):
         add(Case(f"BROAD {label}", 3, ["orient", broad_variant(f"broad_{len(cases)}.hdf5", fn), "--out", S(d / "o.csv"), "--quiet"], "error", ("sampling_rate", "imu_gyr", "imu_acc")))
 
-    # -- class 3: bit flips in samples --------------------------------------------------------
-    for bit, method in ((62, "classical"), (62, "strapdown"), (61, "strapdown"), (52, "classical")):
+    # -- class 3: bit flips in samples: no traceback, and the result as good as the clean run's -------
+    clean_ate: dict[str, float] = {}
+
+    def as_good_as_clean(out: Path, method: str) -> Callable[[], bool]:
+        def check() -> bool:
+            if method not in clean_ate:
+                ref = d / f"clean_{method}.tum"
+                with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+                    main(["estimate", good, "--method", method, "--out", S(ref), "--quiet"])
+                clean_ate[method] = _ate(ref, rec)
+            return _ate(out, rec) <= 1.2 * clean_ate[method] + 0.05
+        return check
+
+    for bit, method, fld in ((62, "classical", "gyro"), (62, "strapdown", "gyro"), (61, "strapdown", "gyro"), (52, "strapdown", "gyro"), (62, "strapdown", "accel"), (61, "strapdown", "accel")):
         r = copy.deepcopy(rec)
-        r.imu.gyro = flip_bit(r.imu.gyro, (5000, 1), bit)
-        path = save(r, d / f"flip_g{bit}_{method}.h5")
-        add(Case(f"gyro sample with bit {bit} flipped ({method})", 3, ["estimate", path, "--method", method, "--sensors", "all", "--out", S(d / "o.tum"), "--quiet"], "either", ("gyro",), limit_s=90))
-    r = copy.deepcopy(rec)
-    r.imu.accel = flip_bit(r.imu.accel, (3000, 2), 62)
-    add(Case("accel sample with bit 62 flipped (strapdown)", 3, ["estimate", save(r, d / "flip_a.h5"), "--method", "strapdown", "--out", S(d / "o.tum")], "either", ("accel",)))
+        setattr(r.imu, fld, flip_bit(getattr(r.imu, fld), (5000, 1), bit))
+        out = d / f"o_flip_{fld}{bit}_{method}.tum"
+        add(Case(f"{fld} sample with bit {bit} flipped ({method})", 3, ["estimate", save(r, d / f"flip_{fld}{bit}_{method}.h5"), "--method", method, "--out", S(out), "--quiet"], "ok", check=as_good_as_clean(out, method), limit_s=90))
     r = copy.deepcopy(rec)
     r.baro.pressure = flip_bit(r.baro.pressure, (100,), 62)
     add(Case("baro sample with bit 62 flipped (classical)", 3, ["estimate", save(r, d / "flip_b.h5"), "--method", "classical", "--sensors", "baro", "--out", S(d / "o.tum"), "--quiet"], "either", ("pressure", "baro"), limit_s=90))
@@ -487,7 +496,8 @@ def build_cases(d: Path, seed: int) -> list[Case]:
         x = getattr(getattr(r, role), fld).copy()
         x[4000, 0] = value
         setattr(getattr(r, role), fld, x)
-        add(Case(f"single sample {label} (classical)", 4, ["estimate", save(r, d / f"spike_{role}_{fld}.h5"), "--method", "classical", "--out", S(out4), "--quiet"], "either", (fld,), limit_s=90))
+        out = d / f"o_spike_{role}_{fld}.tum"
+        add(Case(f"single sample {label} (classical)", 4, ["estimate", save(r, d / f"spike_{role}_{fld}.h5"), "--method", "classical", "--out", S(out), "--quiet"], "either", (fld,), check=as_good_as_clean(out, "classical"), limit_s=90))
     r = copy.deepcopy(rec)
     r.imu.accel = r.imu.accel.copy()
     i0 = int(np.searchsorted(r.imu.t, 4.0))
@@ -514,7 +524,7 @@ def build_cases(d: Path, seed: int) -> list[Case]:
         path.write_text(tum_text(Trajectory(gt.t[::10], gt.p[::10], gt.q[::10]), **kw))
         add(Case(f"evaluate: TUM {label}", 4, ["evaluate", "--est", S(path), "--gt", S(gt_tum)], "either", {"wxyz": ("w x y z", "wxyz", "order"), "inverted": ("invert", "conjugate"), "positions in mm": ("mm", "millimet")}[label]))
     add(Case("evaluate: clean TUM (no convention alarm)", 4, ["evaluate", "--est", S(est_tum), "--gt", S(gt_tum)], "ok"))
-    add(Case("estimate strapdown --imu-rate", 4, ["estimate", good, "--method", "strapdown", "--imu-rate", "--out", S(out4)], "error", ("--imu-rate",)))
+    add(Case("estimate strapdown --imu-rate", 4, ["estimate", good, "--method", "strapdown", "--imu-rate", "--out", S(out4)], "error", ("imu-rate",)))
 
     # near-planar back-and-forth walk: se3 may flip it
     t = np.arange(0, 60, 0.1)
@@ -551,8 +561,7 @@ def build_cases(d: Path, seed: int) -> list[Case]:
 
     # -- class 6: misleading or over-strict messages ----------------------------------------------
     r = copy.deepcopy(rec)
-    for role in ("imu",):
-        cut_stream(r, role, lambda tt: tt < 1e-4)
+    cut_stream(r, "imu", lambda tt: tt <= tt[0])
     add(Case("1-sample primary IMU", 6, ["estimate", save(r, d / "one.h5"), "--out", S(d / "o6.tum")], "error", ("sample",)))
     r = copy.deepcopy(rec)
     for role in ("imu", "imu2", "mag", "baro"):

@@ -55,7 +55,8 @@ def convention_warnings(m: Matched, est_name: str) -> list[str]:
 
     Positions in millimetres (path ``MM_RATIO`` times the truth's); quaternions that fit the
     truth's rotations ``CONVENTION_GAIN`` times better when read in w,x,y,z order or inverted
-    (relative rotations over ``CONVENTION_STEP_S``, so no alignment is involved).
+    (relative rotations over ``CONVENTION_STEP_S``, so no alignment is involved; only the best
+    reading is named).
     """
     out = []
     length_est, length_gt = path_length(m.est.p), path_length(m.gt.p)
@@ -72,10 +73,10 @@ def convention_warnings(m: Matched, est_name: str) -> list[str]:
         "stored in w,x,y,z order (TUM wants qx qy qz qw)? reorder the columns": m.est.q[:, [1, 2, 3, 0]],
         "inverted (q_B_W instead of q_W_B)? conjugate them": conj,
     }
-    for fix, q in readings.items():
-        err = _relative_rotation_error_deg(q, m.gt.q, step)
-        if as_given > CONVENTION_MIN_ERROR_DEG and err * CONVENTION_GAIN < as_given:
-            out.append(f"{est_name}: quaternions look {fix} (rotation error {err:.3g} deg read that way, {as_given:.3g} deg as given)")
+    errors = {fix: _relative_rotation_error_deg(q, m.gt.q, step) for fix, q in readings.items()}
+    fix = min(errors, key=errors.get)
+    if as_given > CONVENTION_MIN_ERROR_DEG and errors[fix] * CONVENTION_GAIN < as_given:
+        out.append(f"{est_name}: quaternions look {fix} (rotation error {errors[fix]:.3g} deg read that way, {as_given:.3g} deg as given)")
     return out
 
 

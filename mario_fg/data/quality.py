@@ -248,7 +248,7 @@ def repair_spikes(s: ImuStream | MagStream | BaroStream, source: str, role: str)
             source,
             stream,
             f"'{name}' has {count} samples outside [{lo:g}, {hi:g}], {where}, longest run {longest}: "
-            "beyond any sensor's range (a sensor fault or wrong units)",
+            f"beyond any sensor's range (a sensor fault or wrong units{', e.g. deg/s' if name == 'gyro' else ''})",
         )
         good = ~bad
         fixed = np.array(x, dtype=np.float64, copy=True)
@@ -265,7 +265,7 @@ def gyro_tilt_ratio(s: ImuStream) -> float | None:
     """How many times faster the gyro says the sensor tilts than its accelerometer does (RMS ratio).
 
     A world-fixed vector seen in the sensor frame turns as du/dt = -w x u, so the direction g of
-    the low-passed specific force (where its norm is within ``TILT_STATIC_TOL`` of g) changes at
+    the low-passed specific force, every 1/``TILT_GRID_HZ`` s (where its norm is within ``TILT_STATIC_TOL`` of g) changes at
     |g_k x g_k+1| / dt = |w_perp|, the gyro rate across g (turns about gravity do not tilt).
     Linear acceleration and noise only add to the accelerometer's side, so a gyro in rad/s gives
     a ratio below 1 on head motion (``GYRO_TILT_RATIO_MAX`` has the figures) and one in deg/s
@@ -276,20 +276,24 @@ def gyro_tilt_ratio(s: ImuStream) -> float | None:
     t = s.t
     if len(t) < 3 or t[-1] - t[0] < 5.0:
         return None
-    width = max(int(round(TILT_SMOOTH_S * s.rate_hz)), 1)
-    grid = np.arange(t[0] + TILT_SMOOTH_S, t[-1] - TILT_SMOOTH_S, 1.0 / TILT_GRID_HZ)
+    rate = s.rate_hz
+    width = max(int(round(TILT_SMOOTH_S * rate)), 1)
+    step = max(int(round(rate / TILT_GRID_HZ)), 1)
+    keep = np.arange(width, len(t) - width, step)  # every ~1/TILT_GRID_HZ s, on the samples (a gap allocates nothing)
+    if len(keep) < 3:
+        return None
     cols = []
     for x in (s.accel, s.gyro - np.median(s.gyro, axis=0)):
-        smooth = uniform_filter1d(np.asarray(x, dtype=np.float64), width, axis=0, mode="nearest")
-        cols.append(np.column_stack([np.interp(grid, t, smooth[:, k]) for k in range(3)]))
+        cols.append(uniform_filter1d(np.asarray(x, dtype=np.float64), width, axis=0, mode="nearest")[keep])
+    dt = np.diff(t[keep])
     a, w = cols
     norm = np.linalg.norm(a, axis=1)
     g = a / np.maximum(norm, 1e-9)[:, None]
     static = np.abs(norm - 9.81) < TILT_STATIC_TOL
-    ok = static[:-1] & static[1:]
+    ok = static[:-1] & static[1:] & (dt < 2.0 / TILT_GRID_HZ)
     if np.count_nonzero(ok) < TILT_MIN_STEPS:
         return None
-    tilt = np.linalg.norm(np.cross(g[:-1], g[1:])[ok], axis=1) * TILT_GRID_HZ
+    tilt = np.linalg.norm(np.cross(g[:-1], g[1:])[ok], axis=1) / dt[ok]
     wm = 0.5 * (w[:-1] + w[1:])[ok]
     gk = g[:-1][ok]
     perp = np.linalg.norm(wm - np.sum(wm * gk, axis=1, keepdims=True) * gk, axis=1)

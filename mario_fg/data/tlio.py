@@ -152,7 +152,7 @@ def load_tlio(folder: str | os.PathLike) -> TlioSequence:
     if bad.any():
         row, col = np.argwhere(bad)[0]
         name = next(n for n, lo, hi in _column_spans() if lo <= col < hi)
-        raise InputError(f"{npy}: {name} has {int(bad.any(axis=1).sum())} rows with NaN or Inf, first at row {row}")
+        raise InputError(f"{npy}: column {name} has NaN or Inf in {int(bad.any(axis=1).sum())} rows, first at row {row}")
     if len(a) < 2 or not np.all(np.diff(a[:, 0]) > 0):
         raise InputError(f"{npy}: ts_us must hold at least 2 strictly increasing timestamps")
     _check_ts_us(npy, a[:, 0])

@@ -109,6 +109,8 @@ def validate_imu(s: ImuStream, source: str, role: str) -> None:
     stream = s.name or role
     check_times(s.t, source, stream)
     require(len(s.t) >= 2, source, stream, f"{len(s.t)} sample(s): an IMU stream needs at least 2")
+    if role == "imu":
+        check_imu_gaps(s.t, source, stream)
     check_values("gyro", s.gyro, len(s.t), 3, source, stream)
     check_values("accel", s.accel, len(s.t), 3, source, stream)
     if s.temperature is not None:
@@ -125,6 +127,7 @@ def validate_imu(s: ImuStream, source: str, role: str) -> None:
     require(lo <= acc <= hi, source, stream, f"median |accel| {acc:.3g} m/s^2 is not near g{hint}")
     gyr = float(np.median(np.linalg.norm(s.gyro, axis=1)))
     require(gyr <= GYRO_MEDIAN_MAX, source, stream, f"median |gyro| {gyr:.3g} rad/s is implausible (in deg/s? multiply by pi/180)")
+    repair_spikes(s, source, role)
     ratio = gyro_tilt_ratio(s)
     require(
         ratio is None or ratio <= GYRO_TILT_RATIO_MAX,
@@ -150,6 +153,7 @@ def validate_mag(s: MagStream, source: str) -> None:
     elif b < lo:
         hint = " (in Gauss? multiply by 100)"
     require(lo <= b <= hi, source, stream, f"median |field| {b:.3g} is not in the microtesla range{hint}")
+    repair_spikes(s, source, "mag")
 
 
 def validate_baro(s: BaroStream, source: str) -> None:
@@ -168,6 +172,7 @@ def validate_baro(s: BaroStream, source: str) -> None:
     elif 30 <= p <= 110:
         hint = " (in kPa? multiply by 1000)"
     require(lo <= p <= hi, source, stream, f"median pressure {p:.6g} is not in the pascal range{hint}")
+    repair_spikes(s, source, "baro")
 
 
 def validate_ground_truth(gt: GroundTruth, source: str) -> None:
@@ -215,15 +220,12 @@ def validate_recording(rec: Recording, source: str = "recording", warn: bool = T
     (:func:`mario_fg.data.quality.warn_degraded`; skipped with ``warn=False``).
     """
     validate_imu(rec.imu, source, "imu")
-    check_imu_gaps(rec.imu.t, source, rec.imu.name or "imu")
-    repair_spikes(rec.imu, source, "imu")
     for role, check in AUX_VALIDATORS.items():
         s = getattr(rec, role)
         if s is None:
             continue
         try:
             check(s, source)
-            repair_spikes(s, source, role)
         except InputError as exc:
             warnings.warn(f"{exc}: left out (fix the stream to use it)", stacklevel=2)
             setattr(rec, role, None)

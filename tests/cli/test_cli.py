@@ -94,7 +94,8 @@ def test_estimate_then_evaluate(tmp_path, capsys):
     assert results["classical"]["ate_v"] < 0.2 * results["strapdown"]["ate_v"]
     assert results["classical"]["ate"] < results["strapdown"]["ate"]
     code = main(["estimate", str(rec_path), "--keyframe-hz", "0", "--out", str(tmp_path / "x.tum")])
-    assert code == 2 and "--keyframe-hz 0 must be in" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 2 and err == "mario-fg estimate: error: argument --keyframe-hz: 0 is out of range: must be in [0.1, 1000] Hz (see --help)\n"
     assert not (tmp_path / "x.tum").exists()
 
 
