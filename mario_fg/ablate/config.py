@@ -13,16 +13,20 @@ VARIANTS: tuple[str, ...] = ("network", "network-fused", "graph-fused", "hybrid"
 BACKBONE_ORDER: tuple[str, ...] = ("tlio", "airio", "ronin", "eqnio")
 ABLATION_MODELS: tuple[str, ...] = ("tlio-all-early", "tlio-all-xattn", "tlio-all-gravity")
 """TLIO +All trained with early-concat / cross-attention fusion, and with gravity left in the accelerometer input."""
-BENCHMARK = DataConfig(sim_subjects=10, sim_recordings_per_subject=2, sim_duration=150.0, sim_seed=0)
-"""The simulated benchmark the shipped weights were trained on (``scripts/train_shipped.py``'s DATA)."""
+BENCHMARK = DataConfig(root="protocol")
+"""The simulated benchmark the shipped weights are trained on (``scripts/train_shipped.py``'s DATA): the
+benchmark protocol (``train.dataset.PROTOCOL_ROOT``, ``mario_fg.sim.benchmark.PROTOCOL``: its test split
+holds unseen subjects)."""
 
 
 @dataclass
 class AblateConfig:
     """The grid: ``variants`` x ``backbones`` x ``sensor_sets`` (Table 1), plus the fusion and
     gravity ablation models run with ``ablation_methods``, on the first ``sequences`` (0 = all)
-    test recordings of ``root`` (empty: the simulated benchmark of :data:`BENCHMARK`), each
-    cropped to ``duration`` s; graphs with keyframes at ``keyframe_hz``.
+    test recordings of ``root`` (empty: the simulated benchmark of :data:`BENCHMARK`), whole
+    (``duration`` 0, the default: heading and vertical drift only grow large after minutes, and
+    30 s crops of 19-49 m of path could not resolve a 30-40 % effect) or cropped to ``duration``
+    s; graphs with keyframes at ``keyframe_hz``.
 
     ``backend``: ``process`` (a process pool of ``workers``), ``serial`` or ``ray``.
     ``cache_dir``: per-cell results (empty: ``<mario-fg cache>/ablate``); ``refresh``: recompute
@@ -38,7 +42,7 @@ class AblateConfig:
     ablation_methods: tuple[str, ...] = ("network", "network-fused")
     root: str = ""
     sequences: int = 0
-    duration: float = 30.0
+    duration: float = 0.0
     keyframe_hz: float = 10.0
     backend: str = "process"
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)

@@ -142,5 +142,5 @@ def test_benchmark_is_the_training_data():
     spec = importlib.util.spec_from_file_location("train_shipped", REPO / "scripts" / "train_shipped.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    for key in ("sim_subjects", "sim_recordings_per_subject", "sim_duration", "sim_seed"):
+    for key in ("root", "sim_subjects", "sim_recordings_per_subject", "sim_duration", "sim_seed"):
         assert getattr(BENCHMARK, key) == getattr(mod.DATA, key)
