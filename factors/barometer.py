@@ -81,6 +81,4 @@ def baro_pressure_factor(
     lo, hi = PRESSURE_RANGE_PA
     if not lo <= pressure_pa <= hi:
         raise ValueError(f"pressure {pressure_pa} Pa outside [{lo}, {hi}] Pa (units?)")
-    return baro_altitude_factor(
-        pose_key, bias_key, float(isa_altitude_from_pressure(pressure_pa)), sigma_m, robust, robust_k
-    )
+    return baro_altitude_factor(pose_key, bias_key, float(isa_altitude_from_pressure(pressure_pa)), sigma_m, robust, robust_k)

@@ -17,10 +17,11 @@ vectorised call of the factor's ``*_residual`` function:
 
 The per-factor versions stay in the graph, so incremental smoothers, marginal covariances and
 sub-graphs see an unchanged graph. Families: displacement (TLIO, EqNIO), body velocity
-(AirIO), heading velocity (RoNIN, gait cue), magnetometer yaw and magnetometer field heading.
+(AirIO), heading velocity (RoNIN, gait cue), magnetometer yaw and magnetometer field heading
+on poses, and the orientation smoother's magnetometer heading on Rot3 states.
 Zero velocity and the barometer are built-in gtsam factors already (no Python callback).
 Values: Pose3 states by ``gtsam.utilities.extractPose3`` (one call for all), Vector states by
-``extractVectors`` per key letter, Doubles one by one.
+``extractVectors`` per key letter, Rot3 states and Doubles one by one (~3 us per key).
 """
 
 from __future__ import annotations
@@ -34,10 +35,11 @@ import numpy as np
 from factors.learned import displacement_factor, displacement_residual
 from factors.mag_field import mag_field_heading_factor, mag_field_residual
 from factors.magnetometer import mag_yaw_factor, mag_yaw_residual
-from factors.noise import DEFAULT_ROBUST_K, RobustKernel
+from factors.noise import DEFAULT_ROBUST_K, RobustKernel, robustify, sigmas_noise
+from factors.orientation import mag_heading_factor, mag_heading_residual
 from factors.velocity import body_velocity_factor, body_velocity_residual, heading_velocity_factor, heading_velocity_residual
 
-POSE, VECTOR, DOUBLE = "pose", "vector", "double"
+POSE, ROT3, VECTOR, DOUBLE = "pose", "rot3", "vector", "double"
 _KEY_CHAR_SHIFT = 56
 """gtsam.Symbol keeps its letter in the top 8 bits of the 64-bit key."""
 
@@ -101,6 +103,12 @@ def _mag_yaw(states: list, meas: np.ndarray, _consts) -> tuple:
     return r, [H_pose, H_psi0]
 
 
+def _mag_heading(states: list, meas: np.ndarray, _consts) -> tuple:
+    (R,) = states
+    r, J = mag_heading_residual(R, meas)
+    return r, [J]
+
+
 def _mag_field(states: list, meas: np.ndarray, consts) -> tuple:
     (R, _), psi0, hard_iron = states
     r, H_pose, H_psi0, H_iron = mag_field_residual(R, psi0, meas, hard_iron, consts)
@@ -122,38 +130,71 @@ class FactorBatches:
             "heading_velocity": _Family("heading_velocity", (POSE, VECTOR), _pose_velocity(heading_velocity_residual), 3),
             "mag_yaw": _Family("mag_yaw", (POSE, DOUBLE), _mag_yaw, 1),
             "mag_field_heading": _Family("mag_field_heading", (POSE, DOUBLE, VECTOR), _mag_field, 1),
+            "mag_heading": _Family("mag_heading", (ROT3,), _mag_heading, 1),
         }
 
-    def _record(self, family: str, graph: gtsam.NonlinearFactorGraph, factor, keys, meas, consts, robust, robust_k) -> int:
+        self._scalar_noise: dict[tuple, tuple[gtsam.noiseModel.Base, np.ndarray]] = {}
+
+    def _shared_noise(self, sigma: float, robust: RobustKernel, robust_k: float | None) -> tuple[gtsam.noiseModel.Base, np.ndarray]:
+        """One (model, sqrt information) per 1-D sigma and kernel (gtsam noise models are immutable)."""
+        spec = (float(sigma), robust if robust is None or isinstance(robust, str) else id(robust), robust_k)
+        if spec not in self._scalar_noise:
+            model = robustify(sigmas_noise(sigma, 1), robust, robust_k)
+            base = model.noise() if isinstance(model, gtsam.noiseModel.Robust) else model
+            self._scalar_noise[spec] = (model, np.asarray(base.R(), dtype=np.float64))
+        return self._scalar_noise[spec]
+
+    def _record(
+        self,
+        family: str,
+        graph: gtsam.NonlinearFactorGraph,
+        factor,
+        keys,
+        meas,
+        consts,
+        robust,
+        robust_k,
+        sqrt_info: np.ndarray | None = None,
+    ) -> int:
         fam = self._families[family]
-        model = factor.noiseModel()
-        base = model.noise() if isinstance(model, gtsam.noiseModel.Robust) else model
+        if sqrt_info is None:
+            model = factor.noiseModel()
+            base = model.noise() if isinstance(model, gtsam.noiseModel.Robust) else model
+            sqrt_info = np.asarray(base.R(), dtype=np.float64)
         index = graph.size()
         graph.add(factor)
         fam.indices.append(index)
         fam.keys.append(tuple(int(k) for k in keys))
         fam.meas.append(meas)
         fam.consts.append(consts)
-        fam.sqrt_info.append(np.asarray(base.R(), dtype=np.float64))
+        fam.sqrt_info.append(sqrt_info)
         fam.kernels.append(_kernel(robust, robust_k))
         return index
 
     def displacement(self, graph, pose_i_key: int, pose_j_key: int, d_hat, cov, robust: RobustKernel = None, robust_k=None) -> int:
         """``factors.displacement_factor`` (m, heading frame H_i), added to ``graph``; returns its index."""
         factor = displacement_factor(pose_i_key, pose_j_key, d_hat, cov, robust, robust_k)
-        return self._record("displacement", graph, factor, (pose_i_key, pose_j_key), np.array(d_hat, float).reshape(3), None, robust, robust_k)
+        return self._record(
+            "displacement", graph, factor, (pose_i_key, pose_j_key), np.array(d_hat, float).reshape(3), None, robust, robust_k
+        )
 
     def body_velocity(self, graph, pose_key: int, vel_key: int, v_hat_B, cov, robust: RobustKernel = None, robust_k=None) -> int:
         """``factors.body_velocity_factor`` (m/s, body frame), added to ``graph``; returns its index."""
         factor = body_velocity_factor(pose_key, vel_key, v_hat_B, cov, robust, robust_k)
-        return self._record("body_velocity", graph, factor, (pose_key, vel_key), np.array(v_hat_B, float).reshape(3), None, robust, robust_k)
+        return self._record(
+            "body_velocity", graph, factor, (pose_key, vel_key), np.array(v_hat_B, float).reshape(3), None, robust, robust_k
+        )
 
     def heading_velocity(self, graph, pose_key: int, vel_key: int, v_hat_H, cov, robust: RobustKernel = None, robust_k=None) -> int:
         """``factors.heading_velocity_factor`` (m/s, heading frame), added to ``graph``; returns its index."""
         factor = heading_velocity_factor(pose_key, vel_key, v_hat_H, cov, robust, robust_k)
-        return self._record("heading_velocity", graph, factor, (pose_key, vel_key), np.array(v_hat_H, float).reshape(3), None, robust, robust_k)
+        return self._record(
+            "heading_velocity", graph, factor, (pose_key, vel_key), np.array(v_hat_H, float).reshape(3), None, robust, robust_k
+        )
 
-    def mag_yaw(self, graph, pose_key: int, psi0_key: int, psi_meas: float, sigma: float, robust: RobustKernel = None, robust_k=None) -> int:
+    def mag_yaw(
+        self, graph, pose_key: int, psi0_key: int, psi_meas: float, sigma: float, robust: RobustKernel = None, robust_k=None
+    ) -> int:
         """``factors.mag_yaw_factor`` (rad), added to ``graph``; returns its index."""
         factor = mag_yaw_factor(pose_key, psi0_key, psi_meas, sigma, robust, robust_k)
         return self._record("mag_yaw", graph, factor, (pose_key, psi0_key), float(psi_meas), None, robust, robust_k)
@@ -165,6 +206,12 @@ class FactorBatches:
         factor = mag_field_heading_factor(pose_key, psi0_key, hard_iron_key, m_S, R_B_S, sigma, robust, robust_k)
         meas, consts = np.array(m_S, float).reshape(3), np.array(R_B_S, float).reshape(3, 3)
         return self._record("mag_field_heading", graph, factor, (pose_key, psi0_key, hard_iron_key), meas, consts, robust, robust_k)
+
+    def mag_heading(self, graph, key: int, m_B, sigma: float, robust: RobustKernel = None, robust_k=None) -> int:
+        """``factors.orientation.mag_heading_factor`` on a Rot3 (rad), noise ``sigma`` and kernel; returns its index."""
+        model, sqrt_info = self._shared_noise(sigma, robust, robust_k)
+        factor = mag_heading_factor(key, m_B, model)
+        return self._record("mag_heading", graph, factor, (key,), np.array(m_B, float).reshape(3), None, robust, robust_k, sqrt_info)
 
     @property
     def indices(self) -> list[int]:
@@ -197,6 +244,7 @@ class _Layout:
     """Row of each key in the arrays extracted from Values with a fixed key set."""
 
     def __init__(self, values: gtsam.Values) -> None:
+        self.values = values
         self.pose_keys = np.array(gtsam.utilities.allPose3s(values).keys(), dtype=np.uint64)
         keys = np.array(values.keys(), dtype=np.uint64)
         self.chars = keys >> np.uint64(_KEY_CHAR_SHIFT)
@@ -208,15 +256,20 @@ class _Layout:
             raise KeyError("a batched factor refers to a Pose3 key missing from the values")
         return rows
 
-    def vector_rows(self, keys: np.ndarray) -> tuple[str, np.ndarray]:
-        chars = np.unique(keys >> np.uint64(_KEY_CHAR_SHIFT))
-        if len(chars) != 1:
-            raise ValueError("the vector keys of one batched family must share one symbol letter")
-        same = np.sort(self.keys[self.chars == chars[0]])
-        rows = np.searchsorted(same, keys)
-        if np.any(rows >= len(same)) or np.any(same[np.minimum(rows, len(same) - 1)] != keys):
+    def vector_rows(self, keys: np.ndarray, values: gtsam.Values) -> tuple[str | None, object]:
+        """(letter, rows in ``extractVectors(values, letter)``) when every key of that letter holds
+        a Vector (symbol keys such as v_k), else (None, (unique keys, inverse)) for one call per key."""
+        missing = ~np.isin(keys, self.keys)
+        if missing.any():
             raise KeyError("a batched factor refers to a Vector key missing from the values")
-        return chr(int(chars[0])), rows
+        chars = np.unique(keys >> np.uint64(_KEY_CHAR_SHIFT))
+        if len(chars) == 1:
+            same = np.sort(self.keys[self.chars == chars[0]])
+            char = chr(int(chars[0]))
+            if gtsam.utilities.extractVectors(values, char).shape[0] == len(same):
+                return char, np.searchsorted(same, keys)
+        unique, rows = np.unique(keys, return_inverse=True)
+        return None, ([int(k) for k in unique], rows)
 
 
 class _States:
@@ -225,6 +278,7 @@ class _States:
     def __init__(self, values: gtsam.Values) -> None:
         self.values = values
         self._poses: tuple[np.ndarray, np.ndarray] | None = None
+        self._rotations: dict[tuple[int, ...], np.ndarray] = {}
         self._vectors: dict[str, np.ndarray] = {}
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
@@ -233,10 +287,20 @@ class _States:
             self._poses = (P[:, :9].reshape(-1, 3, 3), P[:, 9:])
         return self._poses
 
-    def vectors(self, char: str) -> np.ndarray:
+    def rotations(self, keys: tuple[int, ...]) -> np.ndarray:
+        """R (n, 3, 3) of Rot3 ``keys`` (no bulk extraction in gtsam's Python API: one call per key)."""
+        if keys not in self._rotations:
+            self._rotations[keys] = np.array([self.values.atRot3(k).matrix() for k in keys])
+        return self._rotations[keys]
+
+    def vectors(self, char: str | None, lookup) -> np.ndarray:
+        """Vector states: rows of ``extractVectors`` for a letter, or one call per key (``char`` None)."""
+        if char is None:
+            unique, rows = lookup
+            return np.array([self.values.atVector(k) for k in unique])[rows]
         if char not in self._vectors:
             self._vectors[char] = gtsam.utilities.extractVectors(self.values, char)
-        return self._vectors[char]
+        return self._vectors[char][lookup]
 
 
 class _BoundFamily:
@@ -256,14 +320,21 @@ class _BoundFamily:
             keys = self.keys[:, col]
             if kind == POSE:
                 self.lookups.append((POSE, layout.pose_rows(keys)))
+            elif kind == ROT3:
+                unique, rows = np.unique(keys, return_inverse=True)
+                self.lookups.append((ROT3, (tuple(int(k) for k in unique), rows)))
             elif kind == VECTOR:
-                self.lookups.append((VECTOR, layout.vector_rows(keys)))
+                self.lookups.append((VECTOR, layout.vector_rows(keys, layout.values)))
             else:
                 unique, rows = np.unique(keys, return_inverse=True)
                 self.lookups.append((DOUBLE, ([int(k) for k in unique], rows)))
         change = np.flatnonzero(np.any(self.keys[1:] != self.keys[:-1], axis=1)) + 1
-        self.groups = list(zip(np.r_[0, change], np.r_[change, len(self.keys)]))
-        self.group_keys = [[int(k) for k in self.keys[a]] for a, _ in self.groups]
+        starts, ends = np.r_[0, change], np.r_[change, len(self.keys)]
+        self.group_keys = [tuple(int(k) for k in self.keys[a]) for a in starts]
+        single = bool(np.all(ends - starts == 1))
+        self.slices = None if single else [slice(lo * fam.dim, hi * fam.dim) for lo, hi in zip(starts, ends)]
+        units: dict[int, gtsam.noiseModel.Base] = {}
+        self.models = [units.setdefault(int(n) * fam.dim, gtsam.noiseModel.Unit.Create(int(n) * fam.dim)) for n in ends - starts]
 
     def _whitened(self, states: _States, jacobians: bool) -> tuple[np.ndarray, list[np.ndarray] | None, np.ndarray, np.ndarray]:
         """Whitened residuals e (m, d), whitened Jacobians, robust weights and losses per row."""
@@ -272,9 +343,12 @@ class _BoundFamily:
             if kind == POSE:
                 R, p = states.poses()
                 args.append((R[lookup], p[lookup]))
+            elif kind == ROT3:
+                unique, rows = lookup
+                args.append(states.rotations(unique)[rows])
             elif kind == VECTOR:
                 char, rows = lookup
-                args.append(states.vectors(char)[rows])
+                args.append(states.vectors(char, rows))
             else:
                 unique, rows = lookup
                 args.append(np.array([states.values.atDouble(k) for k in unique])[rows])
@@ -297,20 +371,26 @@ class _BoundFamily:
     def linearize(self, states: _States, out: gtsam.GaussianFactorGraph) -> None:
         e, A, w, _ = self._whitened(states, True)
         s = np.sqrt(w)[:, None]
-        b = -(e * s)
-        A = [a * s[:, :, None] for a in A]
-        d = self.fam.dim
-        for (lo, hi), keys in zip(self.groups, self.group_keys):
-            rows = (hi - lo) * d
-            blocks = [a[lo:hi].reshape(rows, -1) for a in A]
-            rhs = b[lo:hi].reshape(rows)
-            model = gtsam.noiseModel.Unit.Create(rows)
-            if len(keys) == 1:
-                out.push_back(gtsam.JacobianFactor(keys[0], blocks[0], rhs, model))
-            elif len(keys) == 2:
-                out.push_back(gtsam.JacobianFactor(keys[0], blocks[0], keys[1], blocks[1], rhs, model))
-            else:
-                out.push_back(gtsam.JacobianFactor(keys[0], blocks[0], keys[1], blocks[1], keys[2], blocks[2], rhs, model))
+        if self.slices is None:  # one row per group: iterating a 3-D array yields its 2-D blocks
+            rhs = list(-(e * s))
+            blocks = [list(a * s[:, :, None]) for a in A]
+        else:
+            flat = -(e * s).reshape(-1)
+            rhs = [flat[sl] for sl in self.slices]
+            blocks = []
+            for a in A:
+                flat = (a * s[:, :, None]).reshape(-1, a.shape[2])
+                blocks.append([flat[sl] for sl in self.slices])
+        push, jacobian = out.push_back, gtsam.JacobianFactor
+        if len(blocks) == 1:
+            for (k1,), a1, b, model in zip(self.group_keys, blocks[0], rhs, self.models):
+                push(jacobian(k1, a1, b, model))
+        elif len(blocks) == 2:
+            for (k1, k2), a1, a2, b, model in zip(self.group_keys, blocks[0], blocks[1], rhs, self.models):
+                push(jacobian(k1, a1, k2, a2, b, model))
+        else:
+            for (k1, k2, k3), a1, a2, a3, b, model in zip(self.group_keys, *blocks, rhs, self.models):
+                push(jacobian(k1, a1, k2, a2, k3, a3, b, model))
 
 
 def _unique(items: list) -> list:
@@ -326,14 +406,22 @@ class BoundBatches:
 
     def __init__(self, families: list[_BoundFamily]) -> None:
         self._families = families
+        self._last: _States | None = None
+
+    def _states(self, values: gtsam.Values) -> _States:
+        """The arrays of ``values``, reused when the same object comes again (the LM loop checks a
+        trial's error, then linearises at it once accepted)."""
+        if self._last is None or self._last.values is not values:
+            self._last = _States(values)
+        return self._last
 
     def error(self, values: gtsam.Values) -> float:
         """Sum of the recorded factors' errors (gtsam's ``NonlinearFactor.error`` of each)."""
-        states = _States(values)
+        states = self._states(values)
         return sum(fam.error(states) for fam in self._families)
 
     def linearize(self, values: gtsam.Values, out: gtsam.GaussianFactorGraph) -> None:
         """Append the recorded factors' linearisation at ``values`` to ``out``."""
-        states = _States(values)
+        states = self._states(values)
         for fam in self._families:
             fam.linearize(states, out)

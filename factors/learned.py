@@ -51,9 +51,7 @@ def _displacement_error(
 ) -> np.ndarray:
     X_i = values.atPose3(key_i)
     X_j = values.atPose3(key_j)
-    r, H_i, H_j = displacement_residual(
-        X_i.rotation().matrix(), X_i.translation(), X_j.rotation().matrix(), X_j.translation(), d_hat
-    )
+    r, H_i, H_j = displacement_residual(X_i.rotation().matrix(), X_i.translation(), X_j.rotation().matrix(), X_j.translation(), d_hat)
     if H is not None:
         H[0] = H_i
         H[1] = H_j

@@ -69,7 +69,9 @@ def _scalar_residual(
     return np.array([r]), H_pose, -np.ones((1, 1)), -(gR @ R_B_S)[None, :]
 
 
-def _error(keys: tuple[int, int, int], m_S: np.ndarray, R_B_S: np.ndarray, _: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+def _error(
+    keys: tuple[int, int, int], m_S: np.ndarray, R_B_S: np.ndarray, _: gtsam.CustomFactor, values: gtsam.Values, H: list | None
+) -> np.ndarray:
     pose_key, psi0_key, hard_iron_key = keys
     args = (values.atPose3(pose_key).rotation().matrix(), values.atDouble(psi0_key), m_S, values.atVector(hard_iron_key), R_B_S)
     if H is None:

@@ -68,9 +68,7 @@ def field_is_plausible(
     return (np.abs(norm - norm_ref) <= max_norm_dev) & (np.abs(dip - dip_ref) <= max_dip_dev)
 
 
-def mag_yaw_residual(
-    R: np.ndarray, psi0: np.ndarray | float, psi_meas: np.ndarray | float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def mag_yaw_residual(R: np.ndarray, psi0: np.ndarray | float, psi_meas: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Residual r = wrap(psi0 - theta(R) - psi_meas) (rad) and its Jacobians.
 
     Returns r (..., 1), H_pose (..., 1, 6) w.r.t. the Pose3 tangent [rot, trans] at R

@@ -32,6 +32,21 @@ def mag_heading_error(R_W_B: np.ndarray, m_B: np.ndarray) -> tuple[float, np.nda
     return r, dr_dh @ dh_dxi
 
 
+def mag_heading_residual(R_W_B: np.ndarray, m_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mag_heading_error` of (..., 3, 3) rotations and (..., 3) fields at once:
+    r (..., 1) in rad and J (..., 1, 3) on the Rot3 tangent (right perturbation)."""
+    R = np.asarray(R_W_B, dtype=np.float64)
+    m = np.asarray(m_B, dtype=np.float64)
+    h = (R @ m[..., None])[..., 0]
+    rho2 = h[..., 0] ** 2 + h[..., 1] ** 2
+    dr_dh = np.zeros(h.shape)
+    dr_dh[..., 0] = -h[..., 1] / rho2
+    dr_dh[..., 1] = h[..., 0] / rho2
+    # dr/dxi = dr_dh^T (-R [m]x) = m x (R^T dr_dh)
+    J = np.cross(m, (np.swapaxes(R, -1, -2) @ dr_dh[..., None])[..., 0])
+    return np.arctan2(-h[..., 0], h[..., 1])[..., None], J[..., None, :]
+
+
 def mag_heading_factor(key: int, m_B: np.ndarray, noise: gtsam.noiseModel.Base) -> gtsam.CustomFactor:
     """CustomFactor on a Rot3 ``key``: heading of R_W_B·m_B relative to magnetic north (+Y)."""
     m = np.asarray(m_B, dtype=np.float64).reshape(3)

@@ -31,9 +31,7 @@ MIN_SPEED_FOR_JACOBIAN = 1e-9
 """Below this horizontal speed (m/s) the speed residual's Jacobian is set to 0 (cone tip)."""
 
 
-def body_velocity_residual(
-    R: np.ndarray, v: np.ndarray, v_hat_B: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def body_velocity_residual(R: np.ndarray, v: np.ndarray, v_hat_B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """r = R^T v - v_hat_B (m/s); R = R_W_B (..., 3, 3), v in W, v_hat_B in B, (..., 3).
 
     Returns r (..., 3), H_pose (..., 3, 6), H_vel (..., 3, 3).
@@ -46,9 +44,7 @@ def body_velocity_residual(
     return v_B - np.asarray(v_hat_B, dtype=np.float64), H_pose, np.array(RT)
 
 
-def heading_velocity_residual(
-    R: np.ndarray, v: np.ndarray, v_hat_H: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def heading_velocity_residual(R: np.ndarray, v: np.ndarray, v_hat_H: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """r = R_z(theta(R))^T v - v_hat_H (m/s); v in W, v_hat_H in the heading frame, (..., 3).
 
     Returns r (..., 3), H_pose (..., 3, 6), H_vel (..., 3, 3).

@@ -47,9 +47,12 @@ class Damping:
         zero = values.zeroVectors()
         self._factors: list[tuple[gtsam.JacobianFactor, int]] = []
         self._graph = gtsam.GaussianFactorGraph()
+        parts: dict[int, tuple] = {}
         for key in values.keys():
             d = int(zero.at(key).shape[0])
-            factor = gtsam.JacobianFactor(key, np.eye(d), np.zeros(d), gtsam.noiseModel.Unit.Create(d))
+            if d not in parts:
+                parts[d] = (np.eye(d), np.zeros(d), gtsam.noiseModel.Unit.Create(d))
+            factor = gtsam.JacobianFactor(key, *parts[d])
             self._factors.append((factor, d))
             self._graph.push_back(factor)
 
@@ -91,11 +94,10 @@ class _Problem:
         self.bound = None
         self.graph = graph
         if batched is not None and len(batched.indices) > 0:
-            skip = set(batched.indices)
             self.graph = gtsam.NonlinearFactorGraph()
-            for i in range(graph.size()):
-                if i not in skip:
-                    self.graph.push_back(graph.at(i))
+            self.graph.push_back(graph)  # shares the factors; removed slots are skipped
+            for i in batched.indices:
+                self.graph.remove(i)
             self.bound = batched.bind(values)
 
     def error(self, values: gtsam.Values) -> float:

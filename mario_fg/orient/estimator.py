@@ -119,8 +119,8 @@ def smooth_orientation(
         mag_ok = mag_accept(R_kf[:-1], mag_kf, cfg.mag_norm_gate, cfg.mag_dip_gate, gate, dilate_n)
         _, dip, _ = field_in_world(R_kf[:-1][mag_ok], mag_kf[mag_ok])
         mag_ref = float(np.median(dip)) if mag_ok.any() else 0.0
-        graph = build_graph(pims, R_kf[0], bias0, bias_sigma, acc_kf, acc_ok, gravity, mag_kf, mag_ref, mag_ok, cfg)
-        R_kf, bias = solve(graph, R_kf, bias, cfg.max_iterations)
+        graph, batches = build_graph(pims, R_kf[0], bias0, bias_sigma, acc_kf, acc_ok, gravity, mag_kf, mag_ref, mag_ok, cfg)
+        R_kf, bias = solve(graph, R_kf, bias, cfg.max_iterations, batched=batches)
         D = interval_deltas(gyr, dt, idx, bias)
 
     rot = interpolate_samples(R_kf, D, idx)

@@ -2,8 +2,9 @@
 
 Factors: gtsam ``AHRSFactor`` (gyro preintegration) between consecutive keyframes; a prior on
 the bias; ``AttitudeFactorRot3`` (body-frame specific-force direction ↦ world +Z, Huber)
-and the magnetometer heading factor of :mod:`factors.orientation` (Cauchy) at keyframes.
-Solved in batch with Gauss–Newton and step halving (Cholesky, QR when Cholesky fails).
+and the magnetometer heading factor of :mod:`factors.orientation` (Cauchy) at keyframes,
+linearised in one batch (``factors.batched``). Solved with Levenberg–Marquardt
+(``mario_fg.solver``; Cholesky, QR when Cholesky fails).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import B, R
 
-from factors.orientation import mag_heading_factor
+from factors.batched import FactorBatches
 from mario_fg.orient.config import OrientConfig
 from mario_fg.solver import levenberg_marquardt
 
@@ -37,9 +38,7 @@ def preintegrate(
     for a, b in itertools.pairwise(idx):
         angle = cum[b] - cum[a]
         params = gtsam.PreintegratedRotationParams()
-        params.setGyroscopeCovariance(
-            np.eye(3) * (density**2 + (scale_error * angle) ** 2 / (duration[b] - duration[a]))
-        )
+        params.setGyroscopeCovariance(np.eye(3) * (density**2 + (scale_error * angle) ** 2 / (duration[b] - duration[a])))
         pim = gtsam.PreintegratedAhrsMeasurements(params, bias)
         for i in range(a, b):
             pim.integrateMeasurement(gyr[i + 1], float(dt[i]))
@@ -59,8 +58,9 @@ def build_graph(
     mag_dip: float,
     mag_ok: np.ndarray,
     cfg: OrientConfig,
-) -> gtsam.NonlinearFactorGraph:
-    """Graph over keyframes 0..len(pims).
+) -> tuple[gtsam.NonlinearFactorGraph, FactorBatches]:
+    """Graph over keyframes 0..len(pims), and its magnetometer heading factors as a batch
+    (``factors.batched``: the solver evaluates them in one vectorised call, not one by one).
 
     ``acc_kf`` (n_keyframes,3) body-frame specific force, m/s²; ``mag_kf`` (n_intervals,3)
     body-frame field, attached to each interval's first keyframe; ``acc_ok``/``mag_ok`` select
@@ -69,6 +69,7 @@ def build_graph(
     (rad, negative = down) is the Earth field's dip, used by the "direction" model only.
     """
     g = gtsam.NonlinearFactorGraph()
+    batches = FactorBatches()
     g.add(gtsam.PriorFactorRot3(R(0), gtsam.Rot3(R0), gtsam.noiseModel.Isotropic.Sigma(3, GAUGE_SIGMA)))
     g.add(gtsam.PriorFactorVector(B(0), bias0, gtsam.noiseModel.Isotropic.Sigma(3, bias_sigma)))
     for k, pim in enumerate(pims):
@@ -82,9 +83,8 @@ def build_graph(
         g.add(gtsam.AttitudeFactorRot3(R(int(k)), up, noise, gtsam.Unit3(acc_kf[k])))
     cauchy = gtsam.noiseModel.mEstimator.Cauchy.Create(cfg.mag_cauchy_k)
     if cfg.mag_model == "heading":
-        mag_noise = gtsam.noiseModel.Robust.Create(cauchy, gtsam.noiseModel.Isotropic.Sigma(1, cfg.mag_sigma))
         for k in np.flatnonzero(mag_ok):
-            g.add(mag_heading_factor(R(int(k)), mag_kf[k], mag_noise))
+            batches.mag_heading(g, R(int(k)), mag_kf[k], cfg.mag_sigma, "cauchy", cfg.mag_cauchy_k)
     elif cfg.mag_model == "direction":
         mag_noise = gtsam.noiseModel.Robust.Create(cauchy, gtsam.noiseModel.Isotropic.Sigma(2, cfg.mag_sigma))
         ref = gtsam.Unit3(np.array([0.0, np.cos(mag_dip), np.sin(mag_dip)]))
@@ -92,7 +92,7 @@ def build_graph(
             g.add(gtsam.AttitudeFactorRot3(R(int(k)), ref, mag_noise, gtsam.Unit3(mag_kf[k])))
     else:
         raise ValueError(f"unknown mag_model {cfg.mag_model!r}")
-    return g
+    return g, batches
 
 
 def solve(
@@ -101,6 +101,7 @@ def solve(
     bias_init: np.ndarray,
     max_iterations: int,
     rel_tol: float = 1e-6,
+    batched: FactorBatches | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Batch Levenberg-Marquardt from the initial keyframe rotations (n,3,3) and bias (3,);
     returns both refined.
@@ -112,6 +113,6 @@ def solve(
     for k, Rk in enumerate(R_init):
         values.insert(R(k), gtsam.Rot3(Rk))
     values.insert(B(0), np.asarray(bias_init, dtype=np.float64))
-    values = levenberg_marquardt(graph, values, max_iterations, rel_tol)
+    values = levenberg_marquardt(graph, values, max_iterations, rel_tol, batched=batched)
     Rs = np.stack([values.atRot3(R(k)).matrix() for k in range(len(R_init))])
     return Rs, np.asarray(values.atVector(B(0)), dtype=np.float64)

@@ -39,9 +39,7 @@ def interval_deltas(gyr: np.ndarray, dt: np.ndarray, idx: np.ndarray, bias: np.n
     for j in range(L):
         s = starts + j
         active = j < lengths
-        step = np.where(
-            active[:, None], (gyr[np.minimum(s + 1, len(gyr) - 1)] - bias) * dt[np.minimum(s, len(dt) - 1), None], 0.0
-        )
+        step = np.where(active[:, None], (gyr[np.minimum(s + 1, len(gyr) - 1)] - bias) * dt[np.minimum(s, len(dt) - 1), None], 0.0)
         cur = cur * Rotation.from_rotvec(step)
         D[:, j + 1] = cur.as_matrix()
     return D

@@ -21,9 +21,7 @@ def keyframe_means(x: np.ndarray, D: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return np.sum(rotated * valid[..., None], axis=1) / lengths[:, None]
 
 
-def gravity_vectors(
-    R_samples: np.ndarray, R_kf: np.ndarray, acc: np.ndarray, idx: np.ndarray, window: int
-) -> np.ndarray:
+def gravity_vectors(R_samples: np.ndarray, R_kf: np.ndarray, acc: np.ndarray, idx: np.ndarray, window: int) -> np.ndarray:
     """(n_keyframes, 3) specific force averaged over ``window`` samples centred on each
     keyframe, in the keyframe's body frame: R_k^T · mean_s(R_s a_s).
 

@@ -6,6 +6,7 @@ import gtsam
 import numpy as np
 import pytest
 
+from factors.batched import FactorBatches
 from mario_fg import solver
 
 
@@ -94,3 +95,21 @@ def test_lm_iterates_are_identical_to_the_fresh_damping_loop(seed):
     ref = _reference_lm(graph, values, 30, 1e-9)
     assert ours.equals(ref, 1e-9)
     assert graph.error(ours) < 1e-3 * graph.error(values)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_batched_factors_give_the_per_factor_iterates(seed):
+    """The same graph with its custom factors evaluated in batches: same solution, same iterations."""
+    graph, values = _problem(seed)
+    rng = np.random.default_rng(seed)
+    batches = FactorBatches()
+    for k in range(1, 30, 2):
+        batches.displacement(graph, k - 1, k + 1, rng.normal(size=3), rng.uniform(0.01, 0.1, 3), "huber")
+        batches.heading_velocity(graph, k, 100, rng.normal(size=3), rng.uniform(0.1, 0.3, 3))
+    stats_a: dict = {}
+    stats_b: dict = {}
+    ours = solver.levenberg_marquardt(graph, values, 30, 1e-9, stats_a, batched=batches)
+    ref = solver.levenberg_marquardt(graph, values, 30, 1e-9, stats_b)
+    assert ours.equals(ref, 1e-9)
+    assert stats_a == stats_b
+    assert graph.error(ours) < 1e-2 * graph.error(values)
