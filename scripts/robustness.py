@@ -1,83 +1,117 @@
 """Injected sensor faults with and without the graph's protections -> results/robustness.{md,json}.
 
-For each fault (``mario_fg.sim.faults``) on simulated ``walk`` recordings, the classical
-graph (+all) and graph-fused TLIO (+all: IMU-only TLIO factors + the analytic factors + gait cues)
-(``mario_fg.pipeline.estimate`` with a ``graph`` config) are run on the clean recording
-(default config), on the faulty one with the protection aimed at the fault off
-(``GraphConfig.without_protection(name)``) and on the faulty one with the defaults (all
-protections on). Same seed, same sensor errors: only the fault differs.
+Two parts, both on fresh simulated ``mixed`` recordings (seeds never tuned on):
 
-    python scripts/robustness.py --seeds 1 --duration 60 --jobs 2    (about 7 min idle, 30 on a loaded 2-core machine per seed)
+1. **False alarms**: the fault detectors (two-IMU bias-jump test, baro step test, magnetometer
+   field gate) on ``--fa-seeds`` fault-free recordings of ``--fa-duration`` s, and the same
+   recordings with each detectable fault injected at the middle: what fires where.
+2. **Estimates**: for each fault (``mario_fg.sim.faults``, at the middle of the recording), the
+   classical graph (+all, ``CLASSICAL``) and graph-fused TLIO (+all) through
+   ``mario_fg.pipeline.estimate`` (benchmark protocol: start state from the truth, no alignment)
+   on the clean recording (defaults), on the faulty one with the protection aimed at the fault
+   off (``GraphConfig.without_protection(name)``) and on the faulty one with the defaults.
+
+    python scripts/robustness.py --seeds 9201 --duration 120 --fa-seeds 9301 9302 9303 9304 9305 9306 --fa-duration 300 --jobs 2
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import json
 import time
 from dataclasses import replace
 from multiprocessing import Pool
+from pathlib import Path
 
 import numpy as np
+from _common import provenance, score, single_thread
 
+import factors
 from mario_fg.atomic import write_report
-from mario_fg.data.trajectory import ground_truth_trajectory
-from mario_fg.estimate.strapdown import initial_state
-from mario_fg.eval import evaluate_trajectories
-from mario_fg.graph.builder import build_graph
-from mario_fg.graph.config import PROTECTIONS, GraphConfig
+from mario_fg.graph import gating
+from mario_fg.graph.builder import _window_mean, keyframe_times
+from mario_fg.graph.config import CLASSICAL, PROTECTIONS, GraphConfig
 from mario_fg.pipeline import EstimatorSpec, estimate
+from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
 from mario_fg.sim import simulate_recording
 from mario_fg.sim.config import SimConfig
 from mario_fg.sim.faults import Dropout, ImuBiasJump, MagDisturbance, PressureStep, TimeOffset, WeatherFront, fault_to_dict
 
-PROTECTED = GraphConfig()
-FAULTS = {
-    "mag-steel": (MagDisturbance(t_start_s=20.0, duration_s=8.0, field_w_ut=(40.0, -30.0, 20.0)), "mag"),
-    "weather-front": (WeatherFront(t_start_s=10.0, duration_s=180.0, delta_pa=-300.0), "baro_step"),
-    "pressure-step": (PressureStep(t_s=30.0, step_pa=12.0), "baro_step"),
-    "imu-bias-jump": (ImuBiasJump(stream="imu", t_s=30.0, accel_mps2=(0.3, 0.0, 0.0), gyro_rads=(0.0, 0.02, 0.0)), "bias_jump"),
-    "dropout imu": (Dropout(stream="imu", t_s=30.0, duration_s=2.0), "gaps"),
-    "time-offset imu2": (TimeOffset(stream="imu2", offset_s=0.03), "clock"),
-}
-"""Fault name -> (fault, the protection (``graph.config.PROTECTIONS``) aimed at it)."""
-RUNS = [("clean", "on"), ("clean", "off")] + [(f, c) for f in FAULTS for c in ("off", "on")] + [("mag-steel", "kernel only")]
+SCENARIO = "mixed"
+
+
+def faults_at(t: float) -> dict:
+    """Fault name -> (fault at time ``t`` s, the protection (``graph.config.PROTECTIONS``) aimed at it)."""
+    return {
+        "mag-steel": (MagDisturbance(t_start_s=t, duration_s=8.0, field_w_ut=(40.0, -30.0, 20.0)), "mag"),
+        "weather-front": (WeatherFront(t_start_s=10.0, duration_s=180.0, delta_pa=-300.0), "baro_step"),
+        "pressure-step": (PressureStep(t_s=t, step_pa=12.0), "baro_step"),
+        "imu-bias-jump": (ImuBiasJump(stream="imu", t_s=t, accel_mps2=(0.3, 0.0, 0.0), gyro_rads=(0.0, 0.02, 0.0)), "bias_jump"),
+        "imu2 gyro jump": (ImuBiasJump(stream="imu2", t_s=t, accel_mps2=(0.0, 0.0, 0.0), gyro_rads=(0.0, 0.0, 0.02)), "bias_jump"),
+        "dropout imu": (Dropout(stream="imu", t_s=t, duration_s=2.0), "gaps"),
+        "time-offset imu2": (TimeOffset(stream="imu2", offset_s=0.03), "clock"),
+    }
+
+
+DETECTABLE = ("mag-steel", "pressure-step", "imu-bias-jump", "imu2 gyro jump")
 METHODS = ("classical", "graph-fused")
-METRICS = ("ate", "ate_v", "rot_rmse_deg")
+METRICS = ("ate", "ate_v", "heading_rmse_deg", "rot_rmse_deg")
 
 
-def config_for(fault: str, label: str) -> GraphConfig:
-    """``on``: defaults; ``off``: the fault's protection off (all of them for ``clean``);
-    ``kernel only``: the mag field gate off, the older Cauchy kernel and raw-norm gate kept."""
+PROTECTIONS_ON = {
+    "mag_robust": "cauchy", "mag_max_norm_dev_frac": 0.5, "mag_gate_field": True, "baro_step_test": True,
+    "bias_jump_test": True, "bridge_gaps": True, "align_imu2_clock": True,
+}
+"""Every protection on (whatever the defaults are), so that the table compares on with off."""
+
+
+def config_for(method: str, fault: str, label: str, duration: float) -> GraphConfig:
+    """``on``: the method's settings with every protection on; ``off``: the fault's protection off (all of them for ``clean``)."""
+    on = replace(CLASSICAL if method == "classical" else GraphConfig(), **PROTECTIONS_ON)
     if label == "on":
-        return PROTECTED
-    if label == "kernel only":
-        return replace(PROTECTED, mag_gate_field=False)
-    return PROTECTED.without_protection() if fault == "clean" else PROTECTED.without_protection(FAULTS[fault][1])
+        return on
+    return on.without_protection() if fault == "clean" else on.without_protection(faults_at(duration / 2)[fault][1])
 
 
-def _init_worker() -> None:
-    """One thread per worker; the estimators' lazy imports done once, at start."""
-    import torch
+def recording(seed: int, duration: float, fault: str):
+    faults = [] if fault == "clean" else [faults_at(duration / 2)[fault][0]]
+    return simulate_recording(SimConfig(duration=duration, seed=seed, scenario=SCENARIO, faults=faults))
 
-    import mario_fg.graph.gait  # noqa: F401
-    import mario_fg.graph.learned  # noqa: F401
 
-    torch.set_num_threads(1)
+def detect(job: tuple[int, float, str]) -> dict:
+    """The detectors alone on one recording: (seed, duration, fault) -> flagged times (s) and counts."""
+    seed, duration, fault = job
+    rec = recording(seed, duration, fault)
+    c = GraphConfig()
+    kf = keyframe_times(rec, c.keyframe_hz)
+    imu2 = shifted(rec.imu2, estimate_time_offset(rec.imu, rec.imu2, c.imu2_max_offset_s))
+    jumps = gating.bias_jump_intervals(rec.imu, imu2, kf, c.bias_jump_k_sigma, c.bias_jump_min_gyro_rads, c.bias_jump_min_accel_mps2)
+    half = 0.5 / c.keyframe_hz
+    alt = factors.isa_altitude_from_pressure(np.array([_window_mean(rec.baro.t, rec.baro.pressure, t - half, t + half) for t in kf]))
+    steps = gating.baro_step_intervals(kf, alt, rec.imu, c.baro_step_k_sigma, c.baro_step_min_m)
+    gate = gating.mag_field_gate(rec.mag.field, rec.mag.T_B_S[:3, :3], gating.up_in_body(rec.imu, rec.mag.t), c.mag_gate_norm_tol_frac, c.mag_gate_dip_tol_deg)
+    t_int = kf[:-1]
+    return {
+        "seed": seed, "duration_s": duration, "fault": fault,
+        "gyro_jump_s": t_int[jumps.gyro].round(1).tolist(), "accel_jump_s": t_int[jumps.accel].round(1).tolist(),
+        "baro_step_s": t_int[steps].round(1).tolist(),
+        "mag_rejected": int((~gate.keep).sum()), "mag_samples": int(len(gate.keep)),
+        "mag_rejected_in_fault": int((~gate.keep[(rec.mag.t >= duration / 2) & (rec.mag.t < duration / 2 + 8.0)]).sum()) if fault == "mag-steel" else None,
+        "peak_gyro_rads": jumps.peak_gyro_rads, "peak_accel_mps2": jumps.peak_accel_mps2,
+    }
 
 
 def run_one(job: tuple[int, float, str, str, str]) -> dict:
     """One estimate: (seed, duration, fault name or 'clean', config label, method) -> metrics and detections."""
     seed, duration, fault, label, method = job
-    faults = [] if fault == "clean" else [FAULTS[fault][0]]
-    rec = simulate_recording(SimConfig(duration=duration, seed=seed, faults=faults))
-    config = config_for(fault, label)
+    rec = recording(seed, duration, fault)
+    config = config_for(method, fault, label, duration)
     t0 = time.perf_counter()
-    traj = estimate(rec, EstimatorSpec(method, "all", keyframe_hz=config.keyframe_hz, graph=config, init_from_truth=True)).trajectory
+    est = estimate(rec, EstimatorSpec(method=method, sensors="all", backbone="tlio", graph=config, init_from_truth=True))
     wall = time.perf_counter() - t0
-    detections = build_graph(rec, initial_state(rec), config).detections if method == "classical" and label == "on" else {}
-    m = evaluate_trajectories(traj, ground_truth_trajectory(rec.ground_truth)).metrics
-    return {"seed": seed, "fault": fault, "config": label, "method": method, "wall_s": wall, "detections": detections, **{k: float(m[k]) for k in METRICS}}
+    m = score(est.trajectory, rec)
+    return {"seed": seed, "fault": fault, "config": label, "method": method, "wall_s": wall, "detections": est.detections,
+            "solver": getattr(est.solution, "solver", {}), **{k: float(m[k]) for k in METRICS}}
 
 
 def _mean(rows: list[dict], fault: str, label: str, method: str, key: str) -> float:
@@ -85,85 +119,127 @@ def _mean(rows: list[dict], fault: str, label: str, method: str, key: str) -> fl
     return float(np.mean(vals)) if vals else float("nan")
 
 
-def _detections(rows: list[dict], fault: str) -> str:
+def _fired(rows: list[dict], fault: str, method: str) -> str:
     found: dict[str, list[int]] = {}
     for r in rows:
-        if r["fault"] == fault and r["config"] == "on" and r["method"] == "classical":
+        if r["fault"] == fault and r["config"] == "on" and r["method"] == method:
             for k, v in r["detections"].items():
-                found.setdefault(k, []).append(v)
+                if k.startswith(("imu_gyro", "imu_accel", "baro_step", "mag_rejected", "imu_gap")):
+                    found.setdefault(k, []).append(v)
     return ", ".join(f"{k} {'/'.join(map(str, v))}" for k, v in found.items() if any(v)) or "none"
 
 
-def table(rows: list[dict], method: str) -> list[str]:
-    head = "| fault | " + " | ".join(f"{n} clean | {n} off | {n} on" for n in ("ATE m", "ATE-V m", "rot °")) + " | fired (per seed) |"
+def table(rows: list[dict], method: str, duration: float) -> list[str]:
+    head = "| fault (protection) | " + " | ".join(f"{n} clean | {n} off | {n} on" for n in ("ATE m", "ATE-V m", "heading °")) + " | fired |"
     lines = [head, "|" + "---|" * 11]
-    for fault in ("clean", *FAULTS):
-        name = fault if fault == "clean" else f"{fault} ({FAULTS[fault][1]})"
+    for fault in ("clean", *faults_at(duration / 2)):
+        name = "clean (all off)" if fault == "clean" else f"{fault} ({faults_at(duration / 2)[fault][1]})"
         cells = []
-        for key in METRICS:
+        for key in METRICS[:3]:
             clean = _mean(rows, "clean", "on", method, key)
             off = _mean(rows, fault, "off", method, key)
-            on = _mean(rows, fault, "on", method, key)
+            on = clean if fault == "clean" else _mean(rows, fault, "on", method, key)
             cells += [f"{clean:.2f}", f"{off:.2f}", f"**{on:.2f}**" if on < off else f"{on:.2f}"]
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {_detections(rows, fault)} |")
-    cells = []
-    for key in METRICS:
-        cells += [f"{_mean(rows, 'clean', 'on', method, key):.2f}", f"{_mean(rows, 'mag-steel', 'off', method, key):.2f}", f"{_mean(rows, 'mag-steel', 'kernel only', method, key):.2f}"]
-    lines.append("| mag-steel, Cauchy + raw-norm gate only (in *on*) | " + " | ".join(cells) + " | |")
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {_fired(rows, fault, method)} |")
+    return lines
+
+
+def fa_table(det: list[dict]) -> list[str]:
+    lines = ["| recording | gyro jump at (s) | accel jump at (s) | baro step at (s) | mag rejected | peak gyro / accel jump statistic |", "|---|---|---|---|---|---|"]
+    for d in sorted(det, key=lambda d: (d["fault"] != "clean", d["fault"], d["seed"])):
+        fmt = lambda v: ", ".join(f"{x:g}" for x in v) or "none"  # noqa: E731
+        mag = f"{d['mag_rejected']} / {d['mag_samples']}" + (f" ({d['mag_rejected_in_fault']} in the 8 s fault)" if d["mag_rejected_in_fault"] is not None else "")
+        lines.append(f"| {d['fault']} seed {d['seed']} | {fmt(d['gyro_jump_s'])} | {fmt(d['accel_jump_s'])} | {fmt(d['baro_step_s'])} | {mag} | "
+                     f"{d['peak_gyro_rads']:.4f} rad/s / {d['peak_accel_mps2']:.3f} m/s² |")
     return lines
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[1])
-    parser.add_argument("--duration", type=float, default=60.0)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[9201])
+    parser.add_argument("--duration", type=float, default=120.0)
+    parser.add_argument("--fa-seeds", type=int, nargs="+", default=[9301, 9302, 9303, 9304, 9305, 9306])
+    parser.add_argument("--fa-duration", type=float, default=300.0)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     parser.add_argument("--out", default="results/robustness")
+    parser.add_argument("--resume", action="store_true", help="keep the runs of OUT.json made with the same durations and seeds; run the rest")
     a = parser.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    jobs = [(s, a.duration, f, c, m) for s in a.seeds for f, c in RUNS for m in METHODS]
+    det_jobs = [(s, a.fa_duration, f) for s in a.fa_seeds for f in ("clean",)] + [(a.fa_seeds[0], a.fa_duration, f) for f in DETECTABLE]
+    faults = list(faults_at(a.duration / 2))
+    runs = [("clean", "on"), ("clean", "off")] + [(f, c) for f in faults for c in ("off", "on")]
+    jobs = [(s, a.duration, f, c, m) for s in a.seeds for f, c in runs for m in a.methods]
     t0 = time.perf_counter()
-    rows: list[dict] = []
-    with Pool(a.jobs, initializer=_init_worker) as pool:
+    det, rows = previous(a) if a.resume else ([], [])
+    det_jobs = [j for j in det_jobs if not any((d["seed"], d["duration_s"], d["fault"]) == j for d in det)]
+    jobs = [j for j in jobs if not any((r["seed"], a.duration, r["fault"], r["config"], r["method"]) == j for r in rows)]
+    n_jobs = len(jobs) + len(rows)
+    with Pool(a.jobs, initializer=single_thread) as pool:
+        for d in pool.imap_unordered(detect, det_jobs):
+            det.append(d)
+            print(f"detect {d['fault']:>16} seed {d['seed']}: gyro {d['gyro_jump_s']} accel {d['accel_jump_s']} baro {d['baro_step_s']} mag {d['mag_rejected']}", flush=True)
         for r in pool.imap_unordered(run_one, jobs):
             rows.append(r)
-            print(f"{r['seed']} {r['fault']:>18} {r['config']:>11} {r['method']:>11} ATE {r['ate']:8.2f} ATE-V {r['ate_v']:6.2f} rot {r['rot_rmse_deg']:6.2f} ({r['wall_s']:.0f} s)", flush=True)
-            report(a, rows, len(jobs), time.perf_counter() - t0)
+            print(f"{r['seed']} {r['fault']:>16} {r['config']:>3} {r['method']:>11} ATE {r['ate']:8.2f} ATE-V {r['ate_v']:6.2f} "
+                  f"heading {r['heading_rmse_deg']:6.2f} ({r['wall_s']:.0f} s, LM {r['solver']})", flush=True)
+            report(a, det, rows, n_jobs, time.perf_counter() - t0)
+    report(a, det, rows, n_jobs, time.perf_counter() - t0)
     print(f"wrote {a.out}.md/.json in {time.perf_counter() - t0:.0f} s")
 
 
-def report(a: argparse.Namespace, rows: list[dict], n_jobs: int, total: float) -> None:
+def previous(a: argparse.Namespace) -> tuple[list[dict], list[dict]]:
+    """The detector results and runs of an earlier ``OUT.json`` with the same durations and seeds (``--resume``)."""
+    path = Path(f"{a.out}.json")
+    if not path.exists():
+        return [], []
+    old = json.loads(path.read_text())
+    det = [d for d in old.get("detectors", []) if d["duration_s"] == a.fa_duration and d["seed"] in a.fa_seeds]
+    rows = [r for r in old.get("runs", []) if old.get("duration_s") == a.duration and r["seed"] in a.seeds]
+    return det, rows
+
+
+def report(a: argparse.Namespace, det: list[dict], rows: list[dict], n_jobs: int, total: float) -> None:
     """Write the JSON and Markdown reports of the runs done so far (rewritten after every run)."""
-    command = f"python scripts/robustness.py --seeds {' '.join(map(str, a.seeds))} --duration {a.duration:g} --jobs {a.jobs}"
-    data = f"simulated 'walk' recordings (mario_fg.sim defaults), {a.duration:g} s, seeds {a.seeds}; shipped weights (tlio-base)"
+    data = (f"simulated '{SCENARIO}' recordings (mario_fg.sim defaults): estimates on {a.duration:g} s, seeds {a.seeds}, faults at "
+            f"{a.duration / 2:g} s; detectors on {a.fa_duration:g} s, seeds {a.fa_seeds}; shipped weights (tlio-base)")
     done = "complete" if len(rows) == n_jobs else f"PARTIAL: {len(rows)} of {n_jobs} runs done; missing cells are nan"
+    src = provenance(data=data)
     payload = {
-        "command": command,
-        "data": data,
+        "_source": src,
         "status": done,
+        "duration_s": a.duration,
         "total_wall_s": total,
-        "faults": {name: {"fault": fault_to_dict(f), "protection": p, "off": {k: str(v) for k, v in PROTECTIONS[p].items()}} for name, (f, p) in FAULTS.items()},
+        "faults": {n: {"fault": fault_to_dict(f), "protection": p, "off": {k: str(v) for k, v in PROTECTIONS[p].items()}}
+                   for n, (f, p) in faults_at(a.duration / 2).items()},
+        "detectors": det,
         "runs": sorted(rows, key=lambda r: (r["fault"], r["config"], r["method"], r["seed"])),
     }
     lines = [
-        "# Sensor faults with and without the estimator's protections",
+        "# Sensor faults: false alarms, detections, and estimates with and without the protections",
         "",
-        f"Generated by `{command}` ({total / 60:.1f} min wall, {done}). Data: {data}.",
-        "Each fault is injected into the same simulated recording (same seed and sensor errors) by",
-        "`SimConfig.faults`; parameters in the JSON. Columns: **clean** = clean recording, default",
-        "config; **off** = faulty, defaults with the protection named in brackets off",
-        "(`GraphConfig.without_protection(name)`; the *clean* row: all protections off on the clean",
-        "recording); **on** = faulty, defaults. Means over seeds, no trajectory alignment; bold where",
-        "*on* beats *off*.",
-        "`fired`: what the protections flagged on the faulty recording (classical run, per seed).",
+        f"Generated by `{src['command']}` ({total / 60:.1f} min wall, {done}), commit {src['commit']}. Data: {data}.",
         "",
-        "## Classical graph (+all: second IMU, barometer, magnetometer)",
+        "## Detectors on fault-free and faulty recordings",
         "",
-        *table(rows, "classical"),
+        "Fault-free rows are false alarms (the magnetometer gate also rejects the simulator's own indoor disturbances,",
+        "which are real field disturbances). Faulty rows: the same first seed with one fault at the middle.",
         "",
-        "## Graph-fused TLIO (+all)",
+        *fa_table(det),
         "",
-        *table(rows, "graph-fused"),
+        "## Estimates (benchmark protocol: start from the truth, no alignment)",
+        "",
+        "Columns: **clean** = clean recording, every protection on; **off** = faulty, the protection named in brackets",
+        "off, the others on (the *clean* row: all protections off on the clean recording); **on** = faulty, every",
+        "protection on. Defaults (`GraphConfig`) are stated in docs/robustness.md.",
+        "Means over seeds; bold where *on* beats *off*. `fired`: detections of the *on* run.",
+        "",
+        "### Classical graph (+all: second IMU, barometer, magnetometer, pedestrian model)",
+        "",
+        *table(rows, "classical", a.duration),
+        "",
+        "### Graph-fused TLIO (+all)",
+        "",
+        *table(rows, "graph-fused", a.duration),
         "",
         "See `docs/robustness.md` for what each protection does and the reading of these numbers.",
     ]

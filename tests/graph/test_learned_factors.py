@@ -26,6 +26,7 @@ from mario_fg.graph.learned import (
     load_calibration,
     nees,
     network_streams,
+    without_vertical,
 )
 from mario_fg.graph.smoother import solve_graph
 from mario_fg.sim import default_recording
@@ -109,3 +110,25 @@ def test_posenet_is_not_a_backbone(short):
     rec, start, st, _ = short
     with pytest.raises(InputError, match="learned factors need one of tlio"):
         learned_measurements(st, np.array([400]), "posenet", 10.0)
+
+
+def test_without_vertical_keeps_the_horizontal_information_and_drops_the_vertical():
+    """Sigma + s^2 u u^T: no information along u; along directions orthogonal to u the
+    information is that of the measurement with u marginalised out (here: the xy block)."""
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(3, 3))
+    cov = A @ A.T + 0.1 * np.eye(3)
+    out = without_vertical(cov[None], np.array([[0.0, 0.0, 2.0]]))[0]
+    info = np.linalg.inv(out)
+    np.testing.assert_allclose(info[2], 0.0, atol=1e-4 * np.abs(info).max())
+    np.testing.assert_allclose(info[:2, :2], np.linalg.inv(cov[:2, :2]), rtol=1e-4)
+    tilted = np.array([0.0, np.sin(0.3), np.cos(0.3)])
+    out = without_vertical(cov[None], tilted[None])[0]
+    assert abs(tilted @ np.linalg.inv(out) @ tilted) < 1e-3
+
+
+def test_the_graph_with_a_barometer_leaves_the_learned_vertical_to_it(short):
+    rec, start, st, _ = short
+    with_baro = build_graph(rec, start, replace(CONFIG, sensors=SENSOR_SETS["baro"]))
+    kept = build_graph(rec, start, replace(CONFIG, sensors=SENSOR_SETS["baro"], learned_vertical_with_baro=True))
+    assert not with_baro.learned_vertical and kept.learned_vertical and build_graph(rec, start, CONFIG).learned_vertical
