@@ -43,16 +43,18 @@ SEED = 0
 class Budget(NamedTuple):
     """Training budget, identical for every sensor set of a backbone: at most ``epochs`` epochs of
     ``windows`` training windows, stopped when validation has not improved for ``patience`` epochs;
-    validation windows every ``val_stride`` samples."""
+    validation windows every ``val_stride`` samples; Adam with batch ``batch`` and learning rate ``lr``."""
 
     epochs: int
     windows: int
     patience: int
     val_stride: int
+    batch: int = 64
+    lr: float = 1e-3
 
 
 BUDGET: dict[str, Budget] = {
-    "posenet": Budget(6, 1920, 2, 800),
+    "posenet": Budget(8, 1920, 2, 1600, batch=32, lr=3e-3),
     "tlio": Budget(12, 6400, 2, 200),
     "airio": Budget(10, 1600, 2, 1000),
     "ronin": Budget(12, 3200, 2, 200),
@@ -116,22 +118,28 @@ def write_readme(index: dict) -> None:
     lines = [
         "# Shipped weights",
         "",
-        "Trained by `scripts/train_shipped.py` on the simulated benchmark (10 subjects x 2 recordings x 150 s,",
-        "subject-disjoint splits 6/2/2, benchmark seed 0), training seed 0, CPU, 1 thread. Validation inputs use",
-        "the estimated attitude (mario_fg.orient). Full records (command, data, augmentation, history): index.json.",
+        "Trained by `scripts/train_shipped.py` (exact command, seed, data, budget and full per-epoch history in",
+        "index.json and in each checkpoint), training seed 0, CPU, 1 thread. Two generations:",
         "",
-        "Sensor sets other than base use the paper's mid fusion and remove gravity from the accelerometer input,",
-        "except the TLIO +All ablations (fusion `early` / `xattn`, gravity kept: `tlio-all-gravity`). \"train s\" is wall",
-        "time, on a shared machine for the sec-imu / baro / mag models and the ablations (several jobs per core).",
+        "* data `protocol`: the benchmark protocol (`mario_fg.sim.benchmark.PROTOCOL`: 30 training / 6 validation /",
+        "  10 test people x 2 x 300 s, varied leg length, device fit and sensor errors); validation inputs on the",
+        "  primary-IMU-only attitude (`imu`); gated fusion started from the backbone's trained Base (`init from`),",
+        "  then Base's budget (max epochs, windows per epoch, patience 2); one loss throughout (`mse+sigma`);",
+        "  the gait PoseNet. Best epoch 0 = the Base start was never beaten on validation (the gate learned nothing useful).",
+        "* data `sim-10x2x150`: the older models (10 subjects x 2 x 150 s, splits 6/2/2, benchmark seed 0; validation",
+        "  on the mario_fg.orient attitude; mid fusion; v1 PoseNet; MSE then NLL). Kept until retrained.",
         "",
-        "| name | fusion | gravity removed | params (trainable) | epochs (best) | train s | validation at the best epoch |",
-        "|---|---|---|---|---|---|---|",
+        "\"train s\" is wall time on a shared machine (several jobs per core).",
+        "",
+        "| name | data | fusion | init from | gravity removed | params (trainable) | epochs (best) | train s | validation at the best epoch |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in sorted(index["models"].items()):
-        keys = ("mpjpe_mm", "pa_mpjpe_mm", "angle_deg") if r["arch"] == "posenet" else [k for k in r["validation"] if k.startswith(("err_norm", "target_norm"))]
-        val = ", ".join(f"{k}={r['validation'][k]:.3g}" for k in keys)
+        keys = ("mpjpe_mm", "stance_f1", "foot_vel_rmse_m_s") if r["arch"] == "posenet" else [k for k in r["validation"] if k.startswith(("err_norm", "target_norm"))]
+        val = ", ".join(f"{k}={r['validation'][k]:.3g}" for k in keys if k in r["validation"])
         fusion = r["fusion"] if r["sensors"] != "base" else "-"
-        lines.append(f"| {name} | {fusion} | {'yes' if r['data']['remove_gravity'] else 'no'} | {r['params']} | "
+        data = r["data"].get("root") or "sim-10x2x150"
+        lines.append(f"| {name} | {data} | {fusion} | {r.get('init_from') or '-'} | {'yes' if r['data']['remove_gravity'] else 'no'} | {r['params']} | "
                      f"{r['epochs_trained']} ({r['best_epoch']}) | {r['train_seconds']:.0f} | {val} |")
     write_text_atomic(WEIGHTS / "README.md", "\n".join(lines) + "\n")
 
@@ -158,7 +166,7 @@ def main() -> int:
         init = str(Path(args.runs) / f"{plan.arch}-base" / "best.pt") if plan.sensors != "base" else ""
         model = ModelConfig(arch=plan.arch, sensors=plan.sensors, fusion=plan.fusion)
         cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity, val_stride=budget.val_stride), out=str(run_dir),
-                          epochs=budget.epochs, batch_size=64, lr=1e-3, loss="mse+sigma", seed=SEED, device="cpu",
+                          epochs=budget.epochs, batch_size=budget.batch, lr=budget.lr, loss="mse+sigma", seed=SEED, device="cpu",
                           posenet=posenet, threads=args.threads, max_train_windows=budget.windows, progress=not args.quiet,
                           patience=budget.patience, train_eval_windows=TRAIN_EVAL_WINDOWS, init_from=init if plan.fusion == "gated" and plan.remove_gravity else "")
         run_training(cfg, train, val)

@@ -64,3 +64,20 @@ def test_streams_cache_round_trip(tiny_bench, tmp_path) -> None:
     b = cached_streams(f, "gyro", tmp_path)
     assert np.array_equal(a.R, b.R) and np.array_equal(a.p, b.p)
     assert isinstance(b.R, np.memmap) and b.R.dtype == np.float32 and b.p.dtype == np.float64
+
+
+def test_gait_targets_planted_foot_moves_with_minus_the_head(tiny_streams) -> None:
+    from mario_fg.geometry import heading, rot_z
+    from mario_fg.nets.features import FEET, gait_targets
+
+    st = tiny_streams[0]
+    idx = np.arange(1, len(st) - 1)
+    rel, contact = gait_targets(st, idx)
+    assert rel.shape == (len(idx), 2, 3) and contact.shape == (len(idx), 2)
+    assert 0.2 < contact.mean() < 0.95  # walking: feet alternate between stance and swing
+    v_H = np.einsum("lji,lj->li", rot_z(heading(st.R_gt[idx])), st.v[idx])
+    planted = contact > 0.5
+    err = rel + v_H[:, None, :]  # a planted foot's velocity relative to the head is -v_head
+    foot_speed = np.linalg.norm(np.gradient(np.asarray(st.joint_pos[:, FEET]), axis=0) * 200.0, axis=-1)[idx]
+    assert np.linalg.norm(err[planted], axis=-1).max() <= 0.1 + 1e-6
+    assert np.all(foot_speed[~planted] > 0.05)
