@@ -39,15 +39,23 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or of ``command`` alone (only its module is imported: a
+    call does not pay for the imports of the others, e.g. torch for ``info``)."""
     parser = OneLineParser(
         prog="mario-fg",
         description="Camera-free head tracking from head-worn IMUs, magnetometer and barometer.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in SUBCOMMAND_MODULES:
+    names = [f"mario_fg.commands.{command}"] if f"mario_fg.commands.{command}" in SUBCOMMAND_MODULES else SUBCOMMAND_MODULES
+    for name in names:
         importlib.import_module(name).register(sub)
     return parser
+
+
+def _subcommand(argv: list[str]) -> str | None:
+    """The subcommand named by ``argv`` (its first argument when that is not an option)."""
+    return argv[0] if argv and not argv[0].startswith("-") else None
 
 
 def _one_line_warnings(command: str) -> None:
@@ -83,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     previous = _install_signal_handlers()
     prog = "mario-fg"
     try:
-        parser = build_parser()
+        argv = sys.argv[1:] if argv is None else argv
+        parser = build_parser(_subcommand(argv))
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help (0) or a bad option (2), already printed

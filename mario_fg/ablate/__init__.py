@@ -8,15 +8,24 @@ import time
 from pathlib import Path
 
 from mario_fg.ablate.config import AblateConfig
-from mario_fg.ablate.runner import GridResult, run_grid
 
 __all__ = ["AblateConfig", "GridResult", "run_ablation", "run_grid"]
+
+
+def __getattr__(name: str):
+    """``GridResult`` and ``run_grid`` (the estimators, torch) load on first use: the command line parses without them."""
+    if name in ("GridResult", "run_grid"):
+        from mario_fg.ablate import runner
+
+        return getattr(runner, name)
+    raise AttributeError(f"module 'mario_fg.ablate' has no attribute {name!r}")
 
 
 def run_ablation(cfg: AblateConfig, command: str, figures: bool = True) -> dict:
     """Run the grid, write ``cfg.out`` + ``.json`` / ``.md`` and the figures (atomically); returns the JSON record."""
     from mario_fg.ablate.figures import rte_cdf_figures, trajectory_figures
     from mario_fg.ablate.report import markdown, payload
+    from mario_fg.ablate.runner import run_grid
     from mario_fg.atomic import write_report
 
     t0 = time.perf_counter()

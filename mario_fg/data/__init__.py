@@ -1,6 +1,9 @@
-"""Recording data model, on-disk format, validation and resampling."""
+"""Recording data model, on-disk format, validation and resampling.
 
-from mario_fg.data.h5format import load_recording, save_recording
+``load_recording`` / ``save_recording`` (h5py, scipy through the validation) are imported on
+first use, so that the data model loads light (the command line parses with it).
+"""
+
 from mario_fg.data.recording import (
     LOWER_BODY_JOINTS,
     LOWER_BODY_PARENTS,
@@ -26,3 +29,11 @@ __all__ = [
     "load_recording",
     "save_recording",
 ]
+
+
+def __getattr__(name: str):
+    if name in ("load_recording", "save_recording"):
+        from mario_fg.data import h5format
+
+        return getattr(h5format, name)
+    raise AttributeError(f"module 'mario_fg.data' has no attribute {name!r}")
