@@ -18,12 +18,12 @@ import warnings
 import numpy as np
 from _common import provenance, score, single_thread
 
+from mario_fg.ablate.config import BENCHMARK
 from mario_fg.ablate.sequences import split_sequences
 from mario_fg.atomic import write_report
 from mario_fg.data.load import load_any
 from mario_fg.pipeline import EstimatorSpec, estimate
-from mario_fg.sim.benchmark import protocol_root
-from mario_fg.train.config import DataConfig
+from mario_fg.train.dataset import benchmark_root
 
 SOURCES = ("gyro", "imu", "orient")
 BACKBONES = ("tlio", "airio")
@@ -31,7 +31,7 @@ METRICS = ("ate", "ate_v", "heading_rmse_deg", "rot_rmse_deg")
 
 
 def run(n_recordings: int) -> dict:
-    root = protocol_root(DataConfig().resolved_cache())
+    root = benchmark_root(BENCHMARK)
     seqs = split_sequences(root)[: n_recordings or None]
     rows = []
     for seq in seqs:
