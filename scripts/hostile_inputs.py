@@ -474,7 +474,8 @@ def build_cases(d: Path, seed: int) -> list[Case]:
         problems = [x for x, bad in (("not one line", not said), ("output damaged", not whole), (f"litter {litter}", litter)) if bad]
         return (0 if not problems and "Traceback" not in err else 1), err + " ".join(problems)
 
-    for sig, after in ((signal.SIGINT, 0.3), (signal.SIGINT, 1.0), (signal.SIGINT, 2.5), (signal.SIGTERM, 2.5), (signal.SIGTERM, 8.0), (signal.SIGINT, 8.0)):
+    # from 0.5 s on: earlier, the Python interpreter itself is still starting (site, runpy) and prints its own traceback
+    for sig, after in ((signal.SIGINT, 0.5), (signal.SIGINT, 1.0), (signal.SIGINT, 2.5), (signal.SIGTERM, 2.5), (signal.SIGTERM, 8.0), (signal.SIGINT, 8.0)):
         add(Case(f"{signal.Signals(sig).name} {after} s into estimate", 3, [], "ok", subprocess=lambda s_=sig, a=after: signalled(s_, a)))
 
     def concurrent() -> tuple[int, str]:

@@ -283,8 +283,10 @@ def gyro_tilt_ratio(s: ImuStream) -> float | None:
     if len(keep) < 3:
         return None
     cols = []
-    for x in (s.accel, s.gyro - np.median(s.gyro, axis=0)):
-        cols.append(uniform_filter1d(np.asarray(x, dtype=np.float64), width, axis=0, mode="nearest")[keep])
+    accel = np.clip(s.accel, *SAMPLE_LIMITS["accel"])  # a glitch not yet repaired cannot dominate the averages
+    gyro = np.clip(s.gyro, *SAMPLE_LIMITS["gyro"])
+    for x in (accel, gyro - np.median(gyro, axis=0)):
+        cols.append(uniform_filter1d(x, width, axis=0, mode="nearest")[keep])
     dt = np.diff(t[keep])
     a, w = cols
     norm = np.linalg.norm(a, axis=1)

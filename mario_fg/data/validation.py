@@ -121,13 +121,13 @@ def validate_imu(s: ImuStream, source: str, role: str) -> None:
     check_imu_rate(s.t, source, stream)
     require(bool(np.any(s.gyro) or np.any(s.accel)), source, stream, "every gyro and accel sample is zero (a dead or unconnected sensor)")
     require(bool(np.any(s.accel)), source, stream, "every accel sample is zero (a dead accelerometer)")
-    acc = float(np.median(np.linalg.norm(s.accel, axis=1)))
+    with np.errstate(over="ignore"):  # a flipped exponent bit is repaired below, after the unit checks
+        acc = float(np.median(np.linalg.norm(s.accel, axis=1)))
+        gyr = float(np.median(np.linalg.norm(s.gyro, axis=1)))
     lo, hi = ACCEL_NORM_RANGE
     hint = " (in g? multiply by 9.81)" if 0.4 <= acc <= 2.0 else ""
     require(lo <= acc <= hi, source, stream, f"median |accel| {acc:.3g} m/s^2 is not near g{hint}")
-    gyr = float(np.median(np.linalg.norm(s.gyro, axis=1)))
     require(gyr <= GYRO_MEDIAN_MAX, source, stream, f"median |gyro| {gyr:.3g} rad/s is implausible (in deg/s? multiply by pi/180)")
-    repair_spikes(s, source, role)
     ratio = gyro_tilt_ratio(s)
     require(
         ratio is None or ratio <= GYRO_TILT_RATIO_MAX,
@@ -136,6 +136,7 @@ def validate_imu(s: ImuStream, source: str, role: str) -> None:
         f"the gyro says the sensor tilts {ratio or 0:.3g}x faster than the accelerometer sees it tilt (rad/s gives under 1): "
         "gyro in deg/s? multiply by pi/180",
     )
+    repair_spikes(s, source, role)
 
 
 def validate_mag(s: MagStream, source: str) -> None:
@@ -145,7 +146,8 @@ def validate_mag(s: MagStream, source: str) -> None:
     check_extrinsic(s.T_B_S, source, stream)
     check_noise({"noise_std": s.noise_std}, source, stream)
     require(bool(np.any(s.field)), source, stream, "every field sample is zero (a dead or unconnected sensor)")
-    b = float(np.median(np.linalg.norm(s.field, axis=1)))
+    with np.errstate(over="ignore"):
+        b = float(np.median(np.linalg.norm(s.field, axis=1)))
     lo, hi = MAG_NORM_RANGE
     hint = ""
     if b < 1e-3:
