@@ -48,10 +48,13 @@ class GraphConfig:
     keyframe for a start state from ground truth (the benchmark protocol); a start from the
     sensors carries its own attitude and velocity sigmas (``estimate.strapdown.static_alignment``).
     ``attitude_prior`` (with the magnetometer): the orientation smoother's attitude as loose
-    rotation priors (``graph.attitude``). On by default: without it the magnetometer's heading
-    offset psi0, the hard iron and the gyro bias traded against each other under simulated
-    indoor disturbances (graph-fused TLIO +all, 60 s walk: heading RMSE 52.8 deg, ATE 28.4 m;
-    with it 7.2 deg, 2.95 m), and the classical graph's heading was unbounded on 20-min walks.
+    rotation priors (``graph.attitude``). Off by default since the graphs converge (LM to its
+    tolerance, no false bias jumps, the pedestrian model in the classical graph): the smoother's
+    heading was worse than gyro integration on the fresh recordings checked (RMSE 19 / 26 deg
+    against 11 / 13 deg, seeds 9101 / 9201), and the 3-deg priors pulled the graphs to it
+    (classical +all 60 s: heading 17.9 -> 1.2 deg, ATE 5.1 -> 2.7 m without them; graph-fused
+    TLIO +all 90 s: 24.8 -> 2.9 deg, 8.7 -> 4.6 m). It had been on because psi0, the hard iron
+    and the gyro bias traded against each other when the solves stopped early.
 
     ``learned_vertical_with_baro``: keep the learned factors' vertical component when the
     barometer is in the graph (off: the barometer governs the vertical, ``graph.learned``).
@@ -141,7 +144,7 @@ class GraphConfig:
     ped_still_gyro_std: float = 0.1
     ped_still_sigma_m: float = 0.1
     ped_still_velocity_sigma: float = 0.1
-    attitude_prior: bool = True
+    attitude_prior: bool = False
     attitude_prior_sigma_deg: float = 3.0
     attitude_prior_every_s: float = 1.0
     chunk_s: float = 5.0
