@@ -168,7 +168,7 @@ def _check_recording(rec: Recording, spec: EstimatorSpec) -> None:
         raise InputError(f"recording has {n} primary IMU sample(s); {spec.method} needs at least 2")
     if spec.method != "strapdown" and rec.duration < 1.0 / spec.keyframe_hz:
         raise InputError(
-            f"recording lasts {rec.duration:.3f} s, shorter than one keyframe interval at --keyframe-hz {spec.keyframe_hz:g} "
+            f"recording lasts {rec.duration:.3f} s, too short for one keyframe interval at --keyframe-hz {spec.keyframe_hz:g} "
             f"({1.0 / spec.keyframe_hz:.3f} s); raise --keyframe-hz or give a longer recording"
         )
     if spec.network_name() is not None:
