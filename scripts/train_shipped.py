@@ -63,6 +63,9 @@ BUDGET: dict[str, Budget] = {
 """Sized for this shared 2-core CPU (five agents, load 9-11; each job gets 5-15 % of a core): 1-3 min
 of wall time per epoch per job."""
 TRAIN_EVAL_WINDOWS = 1000
+WARM_LR_SCALE = 0.3
+"""Learning-rate factor of the fused models, which start from their trained Base: at Base's rate Adam's first
+steps knocked TLIO +sec-imu from Base's 0.1255 m to 0.138 m validation error in epoch 1."""
 
 
 class Plan(NamedTuple):
@@ -165,10 +168,11 @@ def main() -> int:
         posenet = str(Path(args.runs) / "posenet" / "best.pt") if "pose" in SENSOR_SETS[plan.sensors] else ""
         init = str(Path(args.runs) / f"{plan.arch}-base" / "best.pt") if plan.sensors != "base" else ""
         model = ModelConfig(arch=plan.arch, sensors=plan.sensors, fusion=plan.fusion)
+        warm = bool(init) and plan.fusion == "gated" and plan.remove_gravity
         cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity, val_stride=budget.val_stride), out=str(run_dir),
-                          epochs=budget.epochs, batch_size=budget.batch, lr=budget.lr, loss="mse+sigma", seed=SEED, device="cpu",
+                          epochs=budget.epochs, batch_size=budget.batch, lr=budget.lr * (WARM_LR_SCALE if warm else 1.0), loss="mse+sigma", seed=SEED, device="cpu",
                           posenet=posenet, threads=args.threads, max_train_windows=budget.windows, progress=not args.quiet,
-                          patience=budget.patience, train_eval_windows=TRAIN_EVAL_WINDOWS, init_from=init if plan.fusion == "gated" and plan.remove_gravity else "")
+                          patience=budget.patience, train_eval_windows=TRAIN_EVAL_WINDOWS, init_from=init if warm else "")
         run_training(cfg, train, val)
         record = ship(name, run_dir, cfg, command)
         with open(Path(args.runs) / "index.lock", "w") as lock:

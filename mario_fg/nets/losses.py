@@ -90,7 +90,7 @@ def posenet_loss(
 
 def gait_posenet_loss(out: dict[str, torch.Tensor], target: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Gait PoseNet: 10 * MSE(joint positions, m) + MSE(6D) + Huber(0.005)(6D per-step differences)
-    + 0.1 * MSE(foot velocity relative to the device, m/s) + 0.1 * BCE(foot contact). The first
+    + MSE(foot velocity relative to the device, m/s) + BCE(foot contact). The first
     :func:`gait_warmup` samples of each window (the recurrent state settling) are left out."""
     sl = slice(gait_warmup(out["pos"].shape[1]), None)
     l_pos = F.mse_loss(out["pos"][:, sl], target["pos"][:, sl])
@@ -98,6 +98,6 @@ def gait_posenet_loss(out: dict[str, torch.Tensor], target: dict[str, torch.Tens
     l_vel = F.huber_loss(out["rot6d"][:, sl].diff(dim=1), target["rot6d"][:, sl].diff(dim=1), delta=0.005)
     l_foot = F.mse_loss(out["foot_vel"][:, sl], target["foot_vel"][:, sl])
     l_contact = F.binary_cross_entropy_with_logits(out["contact"][:, sl], target["contact"][:, sl])
-    total = 10.0 * l_pos + l_ang + l_vel + 0.1 * l_foot + 0.1 * l_contact
+    total = 10.0 * l_pos + l_ang + l_vel + l_foot + l_contact
     parts = {"pos": l_pos, "ang": l_ang, "vel": l_vel, "foot_vel": l_foot, "contact": l_contact}
     return total, {k: v.detach() for k, v in parts.items()}
