@@ -11,6 +11,8 @@ the recording is reduced to the streams the sensor set names. ATE (m), horizonta
 and heading RMSE (deg) with no alignment (``mario_fg.eval.evaluate_trajectories``). Per cell the
 change of ATE against Base of the same backbone and method is reported as the mean over recordings
 of the per-recording change, with the number of recordings where the set beats Base.
+Cells are cached in ``<mario-fg cache>/net_eval_cells.json`` keyed by recording, cell, attitude and the
+shipped model file's modification time, so a rerun computes only new or retrained cells.
 Writes ``<out>.json`` and ``<out>.md``.
 """
 
@@ -48,6 +50,15 @@ def test_files(per_subject: int) -> list[Path]:
     return files
 
 
+def model_stamp(spec: EstimatorSpec) -> str:
+    """The shipped network file's modification time (a retrained model recomputes its cells)."""
+    from mario_fg.nets.registry import WEIGHTS_DIR, shipped_index
+
+    name = spec.network_name()
+    rec = shipped_index().get(name or "", {})
+    return str((WEIGHTS_DIR / rec["file"]).stat().st_mtime_ns) if rec else "none"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--backbones", nargs="+", default=["tlio", "airio"])
@@ -59,6 +70,8 @@ def main() -> int:
     args = ap.parse_args()
     torch.set_num_threads(1)
     files = test_files(args.per_subject)
+    cache_file = default_cache_dir() / "net_eval_cells.json"
+    cache = json.loads(cache_file.read_text()) if cache_file.exists() else {}
     rows = []
     for f in files:
         rec = load_recording(f)
@@ -67,11 +80,17 @@ def main() -> int:
         for method in args.methods:
             for bb in args.backbones:
                 for s in args.sensors:
-                    t0 = time.perf_counter()
                     spec = EstimatorSpec(method=method, sensors=s, backbone=bb, init_from_truth=True, attitude=args.attitude)
-                    ev = evaluate_trajectories(estimate(rec, spec).trajectory, gt)
-                    row["path_length_m"] = ev.path_length_m
-                    row["cells"][f"{method}/{bb}/{s}"] = {**{k: float(ev.metrics[k]) for k in KEYS}, "seconds": round(time.perf_counter() - t0, 1)}
+                    key = f"{f.name}|{method}|{bb}|{s}|{args.attitude}|{model_stamp(spec)}"
+                    if key not in cache:
+                        t0 = time.perf_counter()
+                        ev = evaluate_trajectories(estimate(rec, spec).trajectory, gt)
+                        cache[key] = {**{k: float(ev.metrics[k]) for k in KEYS}, "path_length_m": ev.path_length_m,
+                                      "seconds": round(time.perf_counter() - t0, 1)}
+                        write_text_atomic(cache_file, json.dumps(cache, indent=1))
+                    cell = dict(cache[key])
+                    row["path_length_m"] = cell.pop("path_length_m")
+                    row["cells"][f"{method}/{bb}/{s}"] = cell
         rows.append(row)
         print(f.name, {k: round(v["ate"], 2) for k, v in row["cells"].items()}, flush=True)
     summary = {}

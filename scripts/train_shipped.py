@@ -54,7 +54,7 @@ class Budget(NamedTuple):
 
 
 BUDGET: dict[str, Budget] = {
-    "posenet": Budget(8, 1920, 2, 1600, batch=32, lr=3e-3),
+    "posenet": Budget(4, 1920, 2, 1600, batch=32, lr=3e-3),
     "tlio": Budget(12, 6400, 2, 200),
     "airio": Budget(10, 1600, 2, 1000),
     "ronin": Budget(12, 3200, 2, 200),
@@ -83,12 +83,15 @@ PLAN: dict[str, Plan] = {
     "posenet": Plan("posenet", "base"),
     **{f"{arch}-base": Plan(arch, "base") for arch in ("tlio", "airio", "ronin", "eqnio")},
     **{f"{arch}-{sensors}": Plan(arch, sensors) for arch in ("tlio", "airio", "ronin", "eqnio") for sensors in ("pose", "all", "sec-imu", "baro", "mag")},
+    **{f"{arch}-base-ft": Plan(arch, "base") for arch in ("tlio", "airio", "ronin", "eqnio")},
     "tlio-all-mid": Plan("tlio", "all", fusion="mid"),
     "tlio-all-early": Plan("tlio", "all", fusion="early"),
     "tlio-all-xattn": Plan("tlio", "all", fusion="xattn"),
     "tlio-all-gravity": Plan("tlio", "all", remove_gravity=False),
 }
-"""Shipped models by name. ``tlio-all-mid`` / ``-early`` / ``-xattn``: the fusion-strategy ablation
+"""Shipped models by name. ``<arch>-base-ft``: the control of the fused models, Base continued from its own
+best checkpoint with the fused models' second-stage budget and learning rate (so Base and every fused
+set get the same total budget). ``tlio-all-mid`` / ``-early`` / ``-xattn``: the fusion-strategy ablation
 (the paper's mid fusion without the residual path, raw concatenation, cross-attention);
 ``tlio-all-gravity``: the accelerometer input keeps gravity (the gravity ablation)."""
 
@@ -166,7 +169,7 @@ def main() -> int:
         budget = BUDGET[plan.arch]
         run_dir = Path(args.runs) / name
         posenet = str(Path(args.runs) / "posenet" / "best.pt") if "pose" in SENSOR_SETS[plan.sensors] else ""
-        init = str(Path(args.runs) / f"{plan.arch}-base" / "best.pt") if plan.sensors != "base" else ""
+        init = str(Path(args.runs) / f"{plan.arch}-base" / "best.pt") if plan.sensors != "base" or name.endswith("-ft") else ""
         model = ModelConfig(arch=plan.arch, sensors=plan.sensors, fusion=plan.fusion)
         warm = bool(init) and plan.fusion == "gated" and plan.remove_gravity
         cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity, val_stride=budget.val_stride), out=str(run_dir),
