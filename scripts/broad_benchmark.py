@@ -8,15 +8,17 @@ For every trial (default: all ``*.hdf5`` in ``$MARIO_FG_DATA/broad``) runs, side
   estimator, forward only; its NWU output is turned into ENU by the fixed frame rotation
   q_ENU = Rz(+90°) ⊗ q_NWU;
 scores each with BROAD's published metric (RMSE over ``movement`` samples) and writes a
-Markdown table and a JSON file with the same figures, the command and wall times.
+Markdown table and a JSON file with the same figures, the command, CPU seconds
+(``time.process_time``, one BLAS thread) and x real time = trial duration / CPU seconds.
 
-    python scripts/broad_benchmark.py [--data DIR] [--md results/broad.md] [--json results/broad.json]
+    OMP_NUM_THREADS=1 python scripts/broad_benchmark.py [--data DIR] [--md results/broad.md] [--json results/broad.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import shlex
 import sys
@@ -106,20 +108,23 @@ def benchmark(paths: list[Path]) -> dict:
         trial = load_broad_trial(path)
         if trial.opt_quat is None or trial.movement is None:
             raise SystemExit(f"{path}: no opt_quat/movement reference to score against")
+        duration = float(trial.t[-1] - trial.t[0])
         for name, fn in METHODS.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             q = fn(trial)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             entry = broad_rmse(q, trial.opt_quat, trial.movement)
-            entry["wall_s"] = wall
+            entry.update(wall_s=wall, cpu_s=cpu, duration_s=duration, x_real_time=duration / cpu)
             results[name]["trials"][trial.name] = entry
             print(
-                f"{trial.name:40s} {name:9s} " + " ".join(f"{entry[m]:6.2f}" for m in METRICS) + f"  {wall:6.2f} s",
+                f"{trial.name:40s} {name:9s} "
+                + " ".join(f"{entry[m]:6.2f}" for m in METRICS)
+                + f"  {cpu:6.2f} CPU-s  {duration / cpu:7.1f}x",
                 flush=True,
             )
     for name in METHODS:
         trials = results[name]["trials"].values()
-        results[name]["mean"] = {m: float(np.mean([e[m] for e in trials])) for m in (*METRICS, "wall_s")}
+        results[name]["mean"] = {m: float(np.mean([e[m] for e in trials])) for m in (*METRICS, "wall_s", "cpu_s", "x_real_time")}
     return results
 
 
@@ -150,12 +155,19 @@ def markdown(results: dict, command: str) -> str:
         *[row(t, lambda n, t=t: results[n]["trials"][t]) for t in trials],
         row("**mean**", lambda n: results[n]["mean"]),
         "",
-        "## Wall time per trial (s)",
+        "## CPU time per trial (s) and x real time (trial duration / CPU s; one BLAS thread, run side by side)",
         "",
-        "| trial | " + " | ".join(names) + " |",
-        "|---|" + "---:|" * len(names),
-        *[f"| {t} | " + " | ".join(f"{results[n]['trials'][t]['wall_s']:.2f}" for n in names) + " |" for t in trials],
-        "| **mean** | " + " | ".join(f"{results[n]['mean']['wall_s']:.2f}" for n in names) + " |",
+        "| trial | duration s | " + " | ".join(f"{n} CPU s | {n} x real time" for n in names) + " |",
+        "|---|---:|" + "---:|" * (2 * len(names)),
+        *[
+            f"| {t} | {results[names[0]]['trials'][t]['duration_s']:.1f} | "
+            + " | ".join(f"{results[n]['trials'][t]['cpu_s']:.2f} | {results[n]['trials'][t]['x_real_time']:.0f}" for n in names)
+            + " |"
+            for t in trials
+        ],
+        "| **mean** | | "
+        + " | ".join(f"{results[n]['mean']['cpu_s']:.2f} | {results[n]['mean']['x_real_time']:.0f}" for n in names)
+        + " |",
         "",
     ]
     return "\n".join(lines)
@@ -163,9 +175,7 @@ def markdown(results: dict, command: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--data", type=Path, default=None, help="folder with BROAD *.hdf5 (default: $MARIO_FG_DATA/broad)"
-    )
+    parser.add_argument("--data", type=Path, default=None, help="folder with BROAD *.hdf5 (default: $MARIO_FG_DATA/broad)")
     parser.add_argument("--md", type=Path, default=Path("results/broad.md"))
     parser.add_argument("--json", type=Path, default=Path("results/broad.json"))
     args = parser.parse_args(argv)
@@ -174,10 +184,13 @@ def main(argv: list[str] | None = None) -> int:
     if not paths:
         print(f"broad_benchmark: no BROAD trials (*.hdf5) in {folder}", file=sys.stderr)
         return 2
-    command = "python " + " ".join(shlex.quote(a) for a in [sys.argv[0], *(argv if argv is not None else sys.argv[1:])])
+    threads = "OMP_NUM_THREADS=1 " if os.environ.get("OMP_NUM_THREADS") == "1" else ""
+    command = threads + "python " + " ".join(shlex.quote(a) for a in [sys.argv[0], *(argv if argv is not None else sys.argv[1:])])
+    if os.environ.get("OMP_NUM_THREADS") != "1":
+        print("broad_benchmark: set OMP_NUM_THREADS=1 for per-core CPU times", file=sys.stderr)
     results = benchmark(paths)
     write_text_atomic(args.md, markdown(results, command) + NOTES)
-    payload = {"command": command, "metric_unit": "deg", "wall_unit": "s", "methods": results}
+    payload = {"command": command, "metric_unit": "deg", "time_unit": "s", "methods": results}
     write_text_atomic(args.json, json.dumps(payload, indent=2) + "\n")
     mean = results["mario-fg"]["mean"]["total"]
     vqf = results["VQF"]["mean"]["total"]
