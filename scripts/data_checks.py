@@ -100,10 +100,11 @@ def reading_memory(minutes: float, folder: Path) -> dict:
 
     path = folder / "long.h5"
     save_recording(simulate_recording(SimConfig(scenario="walk", duration=60.0 * minutes, seed=400)), path)
-    base = "import resource, warnings; warnings.simplefilter('ignore'); "
+    base = "import warnings; warnings.simplefilter('ignore'); "
     out = {"minutes": minutes, "file_mb": path.stat().st_size / 2**20}
     for name, code in {"python + imports only": "import mario_fg.data.load, mario_fg.data.windows", **READERS}.items():
-        probe = base + code.replace("PATH", repr(str(path))) + "; print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+        # VmHWM: this process image's peak (ru_maxrss would carry the forking parent's peak over exec)
+        probe = base + code.replace("PATH", repr(str(path))) + "; print(int(open('/proc/self/status').read().split('VmHWM:')[1].split()[0]) / 1024)"
         out[name] = float(subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()[-1])
     return out
 

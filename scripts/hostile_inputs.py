@@ -15,7 +15,12 @@ process (signals and concurrent runs in subprocesses) and sorts the outcome:
 
 The address space is limited (``--max-gib``) so that a runaway allocation fails at once.
 
-    nice -n 10 python scripts/hostile_inputs.py --seed 0 --out results/hostile_inputs.json
+    nice -n 10 python scripts/hostile_inputs.py --seed 0 --label after --out results/hostile_inputs.json
+
+The same cases on the code before issue 16 (commit 91d19a0), for the before/after counts::
+
+    git archive 91d19a0 | tar -x -C /tmp/before
+    PYTHONPATH=/tmp/before nice -n 10 python scripts/hostile_inputs.py --seed 0 --label before --out results/hostile_inputs_before.json
 """
 
 from __future__ import annotations

@@ -61,6 +61,7 @@ GYRO_TILT_RATIO_MAX = 8.0
 in rad/s 0.18-0.98 (simulated walk/stairs/office/mixed, BROAD), the same in deg/s 10.4-26; a quadrotor
 (Blackbird, rad/s) 5.7-6.0: its thrust keeps the specific force along the body axis, so tilt is hidden."""
 TILT_MIN_STEPS = 50
+TILT_CLIP_FACTOR = 10.0
 CLOCK_CHECK_S = 30.0
 CLOCK_GRID_HZ = 100.0
 CLOCK_MAX_LAG_S = 1.0
@@ -283,8 +284,9 @@ def gyro_tilt_ratio(s: ImuStream) -> float | None:
     if len(keep) < 3:
         return None
     cols = []
-    accel = np.clip(s.accel, *SAMPLE_LIMITS["accel"])  # a glitch not yet repaired cannot dominate the averages
-    gyro = np.clip(s.gyro, *SAMPLE_LIMITS["gyro"])
+    # a glitch not yet repaired (1e300) cannot dominate the averages; a gyro in deg/s stays whole
+    accel = np.clip(s.accel, *(TILT_CLIP_FACTOR * np.array(SAMPLE_LIMITS["accel"])))
+    gyro = np.clip(s.gyro, *(TILT_CLIP_FACTOR * np.array(SAMPLE_LIMITS["gyro"])))
     for x in (accel, gyro - np.median(gyro, axis=0)):
         cols.append(uniform_filter1d(x, width, axis=0, mode="nearest")[keep])
     dt = np.diff(t[keep])
