@@ -71,14 +71,25 @@ class Terminated(BaseException):
     """SIGTERM / SIGHUP as an exception, so that ``finally`` blocks (temporary outputs) run."""
 
 
+_RECEIVED: list[int] = []
+"""Signals received during this ``main`` (an import may turn the exception into another one)."""
+
+
 def _terminate(signum, _frame) -> None:
+    _RECEIVED.append(signum)
     raise Terminated(signum)
+
+
+def _interrupt(signum, _frame) -> None:
+    _RECEIVED.append(signum)
+    raise KeyboardInterrupt
 
 
 def _install_signal_handlers() -> dict:
     """SIGTERM and SIGHUP raise :class:`Terminated`, SIGINT KeyboardInterrupt; returns the previous handlers."""
+    _RECEIVED.clear()
     previous = {}
-    for sig, handler in ((signal.SIGTERM, _terminate), (signal.SIGHUP, _terminate), (signal.SIGINT, signal.default_int_handler)):
+    for sig, handler in ((signal.SIGTERM, _terminate), (signal.SIGHUP, _terminate), (signal.SIGINT, _interrupt)):
         try:
             previous[sig] = signal.signal(sig, handler)
         except (ValueError, OSError):  # not the main thread
@@ -113,6 +124,13 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         sys.stderr.close()  # the reader went away (``mario-fg info ... | head``): nothing left to say
         return 141
+    except BaseException:
+        if not _RECEIVED:
+            raise
+        # a signal raised inside a module being imported (or a C extension) comes out as another exception
+        sig = _RECEIVED[0]
+        print(f"{prog}: interrupted" if sig == signal.SIGINT else f"{prog}: terminated by signal {sig}", file=sys.stderr)
+        return 130 if sig == signal.SIGINT else 128 + sig
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
