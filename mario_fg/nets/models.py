@@ -232,6 +232,11 @@ BACKBONES: dict[str, type[nn.Module]] = {"tlio": TLIOBackbone, "eqnio": TLIOBack
 
 
 # ------------------------------------------------------------------------------------ fusion
+GATE_SCALE = 10.0
+"""Scale of the gated fusion's raw gate: Adam moves a parameter by about the learning rate per step, so
+an unscaled gate opened only to ~0.01 in two epochs of fine-tuning at 3e-4 (TLIO +sec-imu, +baro)."""
+
+
 class FusionInput(nn.Module):
     """Turns the stream dict into the backbone's (B,C,L) input.
 
@@ -267,6 +272,7 @@ class FusionInput(nn.Module):
             self.out_channels = fused_width
             if self.fusion == "gated":
                 self.gate = nn.Parameter(torch.zeros(fused_width, 1))
+                """Raw gate; the fused channels are scaled by ``GATE_SCALE * gate``."""
                 self.out_channels = channels[streams[0]] + fused_width
 
     def forward(self, x: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -282,7 +288,7 @@ class FusionInput(nn.Module):
             feats.append(att.transpose(1, 2))
         fused = self.mlp(torch.cat(feats, dim=1))
         if self.fusion == "gated":
-            return torch.cat([x[self.streams[0]], self.gate * fused], dim=1)
+            return torch.cat([x[self.streams[0]], GATE_SCALE * self.gate * fused], dim=1)
         return fused
 
 
