@@ -27,8 +27,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-
 from _common import provenance, score, single_thread
+
 from mario_fg.atomic import write_text_atomic
 from mario_fg.data.broad import load_broad_trial
 from mario_fg.data.load import load_any

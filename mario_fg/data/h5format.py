@@ -27,7 +27,6 @@ import json
 import os
 import warnings
 from collections.abc import Iterator
-from pathlib import Path
 
 import h5py
 import numpy as np
