@@ -26,6 +26,7 @@ What the field uses for head- or body-worn IMUs without learning (pedestrian dea
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from gtsam.symbol_shorthand import V, X
@@ -33,8 +34,12 @@ from scipy.signal import butter, filtfilt, find_peaks
 
 import factors
 from mario_fg.data.recording import ImuStream
+from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.gating import up_in_body
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
+
+if TYPE_CHECKING:
+    from mario_fg.graph.builder import ClassicalGraph
 
 GRAVITY = 9.81
 RATE_HZ = 100.0
@@ -108,8 +113,8 @@ def step_frequency(steps: np.ndarray, t: np.ndarray, max_step_s: float) -> np.nd
 
 @dataclass
 class PedestrianWindows:
-    """Per window (keyframes i -> j): steps N, frequency (Hz), still flag, measured forward
-    displacement (m); with ``truth``: the true displacement in H_i (m) for fitting."""
+    """Per window (keyframes i -> j): steps N, step frequency (Hz), still flag, and the model's
+    forward displacement N L (m)."""
 
     pairs: list[tuple[int, int]]
     steps: np.ndarray
@@ -118,7 +123,7 @@ class PedestrianWindows:
     forward_m: np.ndarray
 
 
-def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config) -> PedestrianWindows:
+def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> PedestrianWindows:
     """Step count, frequency and stillness over non-overlapping ``ped_window_s`` windows of keyframes ``kf_t``."""
     sig = pedestrian_signals(imu, config.ped_lowpass_hz, config.ped_peak_mps2, config.ped_min_step_s)
     per = max(int(round(config.ped_window_s / float(np.median(np.diff(kf_t))))), 1) if len(kf_t) > 1 else 1
@@ -148,8 +153,8 @@ def fit_step_length(steps: np.ndarray, frequency: np.ndarray, distance_m: np.nda
     return float(coef[0]), float(coef[1])
 
 
-def add_pedestrian_factors(cg, imu: ImuStream, config) -> dict[str, int]:
-    """Add the pedestrian displacement and stillness factors of ``imu`` to ``cg`` (a ``ClassicalGraph``); returns counts."""
+def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConfig) -> dict[str, int]:
+    """Add the pedestrian displacement and stillness factors of ``imu`` to ``cg``; returns counts by name."""
     win = pedestrian_windows(imu, cg.kf_t, config)
     moving = 0
     for (i, j), n, d, still in zip(win.pairs, win.steps, win.forward_m, win.still):
