@@ -21,14 +21,17 @@ from pathlib import Path
 import numpy as np
 
 from mario_fg.atomic import atomic_path, write_text_atomic
+from mario_fg.commands.options import declare_paths, float_in, non_negative_int
 from mario_fg.data.h5format import save_recording
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, write_tum
-from mario_fg.errors import InputError
 from mario_fg.eval.alignment import alignment
 from mario_fg.eval.association import associate
 from mario_fg.eval.metrics import Evaluation, evaluate_trajectories
 from mario_fg.pipeline import EstimatorSpec, estimate
+from mario_fg.sim.config import SCENARIOS
 
+DEMO_DURATION_S = float_in(10.0, 3600.0, "s")
+"""Simulated seconds the demo accepts (argparse type)."""
 DEMO_RUNS: tuple[tuple[str, str, str, str], ...] = (
     ("strapdown", "strapdown", "base", ""),
     ("classical base", "classical", "base", ""),
@@ -99,8 +102,6 @@ def plot_trajectories(path: Path, gt: Trajectory, estimates: dict[str, Trajector
 def run(args: argparse.Namespace) -> int:
     from mario_fg.sim import default_recording
 
-    if args.duration < 10:
-        raise InputError(f"--duration {args.duration:g} s is too short for the demo (need >= 10 s)")
     out = Path(args.out)
     t0 = time.perf_counter()
     rec = default_recording(duration=args.duration, seed=args.seed, scenario=args.scenario)
@@ -136,10 +137,11 @@ def run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="simulate the default recording, run the estimators, print metrics, plot")
     p.add_argument("--out", default="mario_fg_demo", help="output folder (default: mario_fg_demo)")
-    p.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default: 60)")
-    p.add_argument("--seed", type=int, default=0, help="simulation seed (default: 0)")
-    p.add_argument("--scenario", default="walk", help="simulated scenario (default: walk)")
+    p.add_argument("--duration", type=DEMO_DURATION_S, default=60.0, help="simulated seconds, 10-3600 (default: 60)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="simulation seed (default: 0)")
+    p.add_argument("--scenario", choices=SCENARIOS, default="walk", help="simulated scenario (default: walk)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
+    declare_paths(p, folders=("out",))
     p.add_argument("--init-from-truth", action="store_true",
                    help="benchmark protocol: every estimator starts from the true initial state and is scored without alignment")
     p.set_defaults(func=run)
