@@ -117,7 +117,7 @@ def test_truncated_and_corrupt_vrs(tmp_path, capsys, shared_data):
     _refused(capsys, "empty.vrs: not a readable Aria VRS file", "estimate", tmp_path / "empty.vrs", "--out", tmp_path / "o.tum")
     # VRS is built to survive a cut: the records before it load, so the estimate is refused only for being too short
     (tmp_path / "cut.vrs").write_bytes((shared_data / ARIA_VRS).read_bytes()[:200_000])
-    _refused(capsys, "shorter than one keyframe interval", "estimate", tmp_path / "cut.vrs", "--out", tmp_path / "o.tum")
+    _refused(capsys, "one keyframe interval at --keyframe-hz 10", "estimate", tmp_path / "cut.vrs", "--out", tmp_path / "o.tum")
     assert not (tmp_path / "o.tum").exists()
 
 
@@ -235,7 +235,7 @@ def test_recordings_too_short_for_a_window(tmp_path, capsys):
     for method in ("network", "graph-fused", "hybrid"):
         _refused(capsys, f"too short for {method}: tlio needs more than 1 s (one window)", "estimate", path, "--method", method, "--out", tmp_path / "o.tum")
     _cut(rec, "imu", lambda t: t < 0.05)
-    _refused(capsys, "shorter than one keyframe interval at --keyframe-hz 10", "estimate", _save(tmp_path, rec), "--out", tmp_path / "o.tum")
+    _refused(capsys, "one keyframe interval at --keyframe-hz 10", "estimate", _save(tmp_path, rec), "--out", tmp_path / "o.tum")
     assert not (tmp_path / "o.tum").exists()
 
 
