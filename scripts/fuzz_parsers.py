@@ -21,6 +21,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from _common import provenance
 
 from mario_fg.atomic import write_text_atomic
 from mario_fg.data.h5format import load_recording, save_recording
@@ -122,7 +123,7 @@ def main() -> None:
             results[name] = fuzz(name, data, suffix, load, cases, rng, work)
             print(name, {k: v for k, v in results[name].items() if k not in ("crashes", "top_messages")}, flush=True)
     payload = {
-        "command": f"nice -n 10 python scripts/fuzz_parsers.py --cases {a.cases} --vrs-cases {a.vrs_cases} --seed {a.seed}",
+        **provenance(),
         "data": f"seeds: simulated 'walk' 10 s seed {a.seed} (HDF5; ground truth as TUM/CSV, 100 poses); {ARIA_VRS} from the shared data",
         "mutations": "cycled flip / truncate / splice, drawn from numpy default_rng(seed)",
         "fixed": (

@@ -48,6 +48,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from _common import provenance
 
 from mario_fg.atomic import write_text_atomic
 from mario_fg.cli import main
@@ -650,7 +651,7 @@ def main_script() -> None:
     counts = Counter(r.outcome for r in results)
     by_class = {str(c): dict(Counter(r.outcome for r in results if r.cls == c)) for c in sorted({r.cls for r in results})}
     payload = {
-        "command": "python scripts/hostile_inputs.py " + " ".join(sys.argv[1:]),
+        **provenance(),
         "label": args.label,
         "seed": args.seed,
         "cases": len(results),
