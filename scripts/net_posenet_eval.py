@@ -1,6 +1,6 @@
 """PoseNet on held-out simulated subjects: pose (MPJPE, PA-MPJPE, joint angle) and gait (stance, foot velocity).
 
-    python scripts/net_posenet_eval.py [--model posenet] [--split test]
+    python scripts/net_posenet_eval.py [--model posenet-v2] [--split test]
 
 Data: the benchmark protocol (scripts/train_shipped.py DATA; test subjects unseen in training and
 validation). Non-overlapping 400-sample (2 s) windows, PoseNet's state reset per window, metrics
@@ -56,7 +56,7 @@ def gait_cue_figures(pred: dict, target: dict) -> dict[str, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--model", default="posenet")
+    ap.add_argument("--model", default="posenet-v2")
     ap.add_argument("--split", default="test")
     ap.add_argument("--orientations", nargs="+", default=["imu"], choices=["gt", "imu"])
     ap.add_argument("--out", default="results/posenet")
