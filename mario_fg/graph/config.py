@@ -65,8 +65,9 @@ class GraphConfig:
     on simulated recordings never used for testing; stillness windows with zero displacement
     and zero velocity); the learned graphs have learned displacements instead.
 
-    Fault protections (``graph.gating``; all on by default, ``without_protection()`` turns
-    them off, by name of ``PROTECTIONS``, for comparisons; ``docs/robustness.md``):
+    Fault protections (``graph.gating``; on by default except the bias-jump test,
+    ``without_protection()`` turns them off, by name of ``PROTECTIONS``, for comparisons;
+    ``docs/robustness.md``):
 
     * ``mag_gate_field``: magnetometer samples are kept only if, after a robust sphere fit of
       the hard iron, the field norm is within ``mag_gate_norm_tol_frac`` and its dip angle
@@ -77,9 +78,14 @@ class GraphConfig:
     * ``baro_step_test``: a keyframe-to-keyframe baro altitude jump the IMU does not explain
       (over ``baro_step_k_sigma`` robust sigmas and ``baro_step_min_m``) lets the baro bias
       jump there (random-walk sigma ``baro_step_sigma_m`` for that interval).
-    * ``bias_jump_test`` (with the second IMU): a jump of the two IMUs' bias difference
-      lets both biases jump in that interval (sigmas ``bias_jump_accel_sigma`` m/s^2,
-      ``bias_jump_gyro_sigma`` rad/s); floors ``bias_jump_min_*``.
+    * ``bias_jump_test`` (with the second IMU; **off by default**): a jump of the two IMUs'
+      gyro or accelerometer bias difference lets that sensor's bias jump in that interval, on
+      both IMUs (sigmas ``bias_jump_gyro_sigma`` rad/s, ``bias_jump_accel_sigma`` m/s^2); floors
+      ``bias_jump_min_*``. The test no longer fires on fault-free recordings, but widening
+      hurt more than it helped on faulty ones (results/robustness.md, seed 9201: classical +all
+      with a primary-IMU jump 12.9 m unprotected against 1627 m protected; graph-fused TLIO
+      2.90 vs 3.65 m, and 3.23 vs 3.91 m for an IMU2 gyro jump): without knowing which IMU
+      jumped, freeing both lets the graph move the wrong one.
     * ``bridge_gaps``: keyframes continue every 1/keyframe_hz s through a primary-IMU
       dropout; IMU intervals overlapping a hole of over ``gap_factor`` sample periods are
       preintegrated with the noise densities of unknown head motion (``gap_*_noise_density``);
@@ -116,7 +122,7 @@ class GraphConfig:
     baro_step_k_sigma: float = 6.0
     baro_step_min_m: float = 0.3
     baro_step_sigma_m: float = 5.0
-    bias_jump_test: bool = True
+    bias_jump_test: bool = False
     bias_jump_k_sigma: float = 6.0
     bias_jump_min_gyro_rads: float = 0.01
     bias_jump_min_accel_mps2: float = 0.16

@@ -1,7 +1,9 @@
 """End to end on short faulty recordings: what each protection changes in the graph and the estimate.
 
-Closer to the truth (classical graph without the AHRS attitude priors, 20 s, seed 1): the baro
-step test, the bias-jump test and the IMU2 clock alignment. The magnetometer gate and gap bridging did not bring this 20 s
+Closer to the truth (classical graph, no pedestrian model, 20 s, seed 1): the baro
+step test and the IMU2 clock alignment. The bias-jump test (off by default) flags the jump
+(tests/robustness/test_gating.py) but widening the bias walks did not bring the estimate closer
+here or in results/robustness.md. The magnetometer gate and gap bridging did not bring this 20 s
 classical estimate closer; their tests check what they do to the graph (60 s results, which
 differ: results/robustness.md, docs/robustness.md).
 """
@@ -19,11 +21,10 @@ from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.smoother import solve_batch
 from mario_fg.sim import simulate_recording
 from mario_fg.sim.config import SimConfig
-from mario_fg.sim.faults import Dropout, ImuBiasJump, MagDisturbance, PressureStep, TimeOffset
+from mario_fg.sim.faults import Dropout, MagDisturbance, PressureStep, TimeOffset
 
 CLOSER = {
     "baro_step": (PressureStep(t_s=10.0, step_pa=12.0), "ate_v"),
-    "bias_jump": (ImuBiasJump(t_s=10.0), "rot_rmse_deg"),
     "clock": (TimeOffset(stream="imu2", offset_s=0.03), "ate"),
 }
 
@@ -34,9 +35,7 @@ def test_protection_brings_the_estimate_closer_to_truth(protection):
     fault, metric = CLOSER[protection]
     rec = simulate_recording(SimConfig(duration=20.0, seed=1, faults=[fault]))
     gt = ground_truth_trajectory(rec.ground_truth)
-    # without the AHRS attitude priors: with them on (the default) the bias-jump test made
-    # the rotation worse (4.5 vs 2.2 deg) and the clock alignment no longer lowered ATE here
-    base = GraphConfig(attitude_prior=False)
+    base = GraphConfig()
     on = evaluate_trajectories(solve_batch(rec, base).trajectory, gt).metrics[metric]
     off = evaluate_trajectories(solve_batch(rec, base.without_protection(protection)).trajectory, gt).metrics[metric]
     assert on < off
