@@ -32,6 +32,7 @@ from mario_fg.data.h5format import load_recording
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.pipeline import EstimatorSpec, estimate
+from mario_fg.sensors import SENSOR_SETS
 from mario_fg.sim.benchmark import PROTOCOL, protocol_root
 from mario_fg.train.config import default_cache_dir
 from mario_fg.train.dataset import split_files
@@ -65,11 +66,14 @@ def main() -> int:
     ap.add_argument("--sensors", nargs="+", default=["base", "pose", "all"])
     ap.add_argument("--methods", nargs="+", default=["network"])
     ap.add_argument("--attitude", default="auto")
+    ap.add_argument("--models", nargs="*", default=[], help="extra shipped models run with method network (e.g. tlio-base-ft), as cells network/<arch>/<rest of the name>")
     ap.add_argument("--per-subject", type=int, default=1)
+    ap.add_argument("--max-recordings", type=int, default=0, help="only the first N test recordings (0: all)")
     ap.add_argument("--out", default="results/nets_eval")
     args = ap.parse_args()
     torch.set_num_threads(1)
     files = test_files(args.per_subject)
+    files = files[: args.max_recordings] if args.max_recordings else files
     cache_file = default_cache_dir() / "net_eval_cells.json"
     cache = json.loads(cache_file.read_text()) if cache_file.exists() else {}
     rows = []
@@ -79,8 +83,13 @@ def main() -> int:
         row = {"file": f.name, "duration_s": round(float(gt.t[-1] - gt.t[0]), 1), "cells": {}}
         for method in args.methods:
             for bb in args.backbones:
-                for s in args.sensors:
-                    spec = EstimatorSpec(method=method, sensors=s, backbone=bb, init_from_truth=True, attitude=args.attitude)
+                extra = [f"model:{m}" for m in args.models if m.startswith(bb + "-")] if method == "network" else []
+                for s in list(args.sensors) + extra:
+                    model = ""
+                    if s.startswith("model:"):
+                        model, s = s[len("model:"):], s[len("model:"):].split("-", 1)[1]
+                    sensors = next(x for x in sorted(SENSOR_SETS, key=len, reverse=True) if s.startswith(x)) if model else s
+                    spec = EstimatorSpec(method=method, sensors=sensors, backbone=bb, model=model, init_from_truth=True, attitude=args.attitude)
                     key = f"{f.name}|{method}|{bb}|{s}|{args.attitude}|{model_stamp(spec)}"
                     if key not in cache:
                         t0 = time.perf_counter()
