@@ -78,16 +78,34 @@ def main() -> int:
         "of the benchmark protocol, primary-IMU attitude `imu`) and on 1000 fixed training windows; epoch 0 is the Base start",
         "of a gated fused model. \"vs Base\": the best validation metric against the Base of the same backbone.",
         "",
-        "| model | metric | epochs run (max, patience) | best epoch | train at best | val at best | vs Base (val) |",
-        "|---|---|---|---|---|---|---|",
+        "",
+        "\"equal epochs\": the best validation metric within the first K second-stage epochs, K the fewest epochs any",
+        "warm-started model of the backbone completed (runs stopped by the session's time limit had unequal epochs), and",
+        "its change against `<arch>-base-ft` (Base continued for the same epochs at the same learning rate) at K.",
+        "",
+        "| model | metric | epochs run (max, patience) | best epoch | train at best | val at best | vs Base (val) | equal epochs K | val, best within K | vs Base-ft within K |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
+    k_arch: dict[str, int] = {}
+    for name, c in curves.items():
+        if c["epoch"][0] == 0:
+            k_arch[name.split("-")[0]] = min(k_arch.get(name.split("-")[0], 10**6), c["epoch"][-1])
+
+    def within(c: dict, k: int) -> float:
+        return min(v for e, v in zip(c["epoch"], c["val"]) if e <= k)
+
     for name, c in curves.items():
         i = c["epoch"].index(c["best_epoch"])
         base = curves.get(name.split("-")[0] + "-base")
         vs = f"{100.0 * (c['val'][i] / min(base['val']) - 1.0):+.1f} %" if base and name != name.split("-")[0] + "-base" else "-"
         cfg = c["config"]
+        arch = name.split("-")[0]
+        k = k_arch.get(arch) if c["epoch"][0] == 0 else None
+        ft = curves.get(f"{arch}-base-ft")
+        eq = f"{k} | {within(c, k):.4g} | " if k is not None else "- | - | "
+        eq += f"{100.0 * (within(c, k) / within(ft, k) - 1.0):+.1f} %" if k is not None and ft and name != f"{arch}-base-ft" else "-"
         lines.append(f"| {name} | {c['metric']} | {c['epoch'][-1]} ({cfg.get('epochs')}, {cfg.get('patience')}) | {c['best_epoch']} | "
-                     f"{c['train'][i]:.4g} | {c['val'][i]:.4g} | {vs} |")
+                     f"{c['train'][i]:.4g} | {c['val'][i]:.4g} | {vs} | {eq} |")
     write_text_atomic(f"{args.out}.md", "\n".join(lines) + "\n")
     print(f"wrote {args.out}.json / .md / .png ({len(curves)} models)")
     return 0
