@@ -99,7 +99,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plot", type=Path, default=Path("results/figures/speed_growth.png"))
     a = ap.parse_args(argv)
     ctx = mp.get_context("spawn")
-    runs = []
+    runs: list[dict] = []
+
+    def write() -> None:  # after every run, so a long run that is cut off keeps the finished ones
+        payload = {
+            "_source": provenance(seed=a.seed, data=f"simulated default scenario, seed {a.seed}, durations {a.durations}"),
+            "unit": "CPU seconds (time.process_time, one thread); x real time = recording s / CPU s",
+            "runs": runs,
+        }
+        write_text_atomic(a.out, json.dumps(payload, indent=2) + "\n")
+
     for variant in a.variants:
         method, backbone, sensors = variant.split(":")
         for duration in a.durations:
@@ -114,12 +123,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"ATE {run['ate_m']:.2f} m, solver {run['solver']}",
                 flush=True,
             )
-    payload = {
-        "_source": provenance(seed=a.seed, data=f"simulated default scenario, seed {a.seed}, durations {a.durations}"),
-        "unit": "CPU seconds (time.process_time, one thread); x real time = recording s / CPU s",
-        "runs": runs,
-    }
-    write_text_atomic(a.out, json.dumps(payload, indent=2) + "\n")
+            write()
     _plot(runs, a.plot)
     return 0
 
