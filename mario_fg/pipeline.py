@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -139,7 +140,8 @@ class Estimate:
     """The result of one run: ``trajectory`` (body poses in W; keyframes, network output times, or
     every primary-IMU sample), the ``start`` state it began from, the graph ``solution`` (biases,
     scalar states, covariances when asked; None without a batch graph), the fault protections'
-    ``detections`` (counts by name) and wall-clock ``timings`` per stage (s)."""
+    ``detections`` (counts by name), and per stage the wall-clock ``timings`` and the process CPU
+    ``cpu_timings`` (s)."""
 
     trajectory: Trajectory
     spec: EstimatorSpec
@@ -147,6 +149,7 @@ class Estimate:
     solution: object | None = None
     detections: dict[str, int] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    cpu_timings: dict[str, float] = field(default_factory=dict)
 
 
 def sensor_view(rec: Recording, spec: EstimatorSpec) -> Recording:
@@ -200,6 +203,43 @@ def attitude_source(rec: Recording, spec: EstimatorSpec) -> str:
     return "orient" if rec.mag is not None else "imu"
 
 
+class Stages:
+    """Wall-clock and process-CPU seconds per named stage of one run."""
+
+    def __init__(self) -> None:
+        self.wall: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
+
+    @contextmanager
+    def __call__(self, name: str):
+        w, c = time.perf_counter(), time.process_time()
+        try:
+            yield
+        finally:
+            self.wall[name] = self.wall.get(name, 0.0) + time.perf_counter() - w
+            self.cpu[name] = self.cpu.get(name, 0.0) + time.process_time() - c
+
+    def result(self, traj: Trajectory, spec: EstimatorSpec, start: NavState, solution: object | None = None, detections: dict | None = None) -> Estimate:
+        return Estimate(traj, spec, start, solution, dict(detections or {}), dict(self.wall), dict(self.cpu))
+
+
+@contextmanager
+def network_threads(spec: EstimatorSpec):
+    """One torch CPU thread while a network runs (its small windows ran ~10x slower on 2 threads:
+    results/speed_components.json); the caller's setting is restored after."""
+    if spec.network_name() is None:
+        yield
+        return
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 class SensorViewWindows:
     """Windows of a long recording (``data.windows``) seen through :func:`sensor_view`."""
 
@@ -220,45 +260,41 @@ def estimate_windows(source: RecordingWindows, spec: EstimatorSpec, progress: bo
         raise InputError(f"a recording read window by window runs the classical isam2 / fixed-lag smoothers, not {spec.method} {spec.smoother}")
     from mario_fg.graph.incremental import solve_incremental
 
-    t0 = time.perf_counter()
-    first = source.window(float(source.imu_t[0]), float(source.imu_t[0]) + 1.0)
-    start = initial_state(first if spec.init_from_truth else replace(first, ground_truth=None))
-    timings = {"start": time.perf_counter() - t0}
-    t0 = time.perf_counter()
-    result = solve_incremental(SensorViewWindows(source, spec), _graph_config(spec), spec.smoother, spec.lag_s, progress=progress, start=start)
-    timings["smoother"] = time.perf_counter() - t0
-    return Estimate(result.trajectory, spec, start, timings=timings)
+    stage = Stages()
+    with stage("start"):
+        first = source.window(float(source.imu_t[0]), float(source.imu_t[0]) + 1.0)
+        start = initial_state(first if spec.init_from_truth else replace(first, ground_truth=None))
+    with stage("smoother"):
+        result = solve_incremental(SensorViewWindows(source, spec), _graph_config(spec), spec.smoother, spec.lag_s, progress=progress, start=start)
+    return stage.result(result.trajectory, spec, start)
 
 
 def estimate(recording: Recording, spec: EstimatorSpec, progress: bool = False) -> Estimate:
     """Run ``spec`` on ``recording`` (see the module docstring for what it reads); ``progress`` shows bars."""
     spec.check()
     _check_recording(recording, spec)
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    start = initial_state(recording if spec.init_from_truth else replace(recording, ground_truth=None))
-    rec = sensor_view(recording, spec)
-    timings["start"] = time.perf_counter() - t0
+    stage = Stages()
+    with stage("start"):
+        start = initial_state(recording if spec.init_from_truth else replace(recording, ground_truth=None))
+        rec = sensor_view(recording, spec)
     if spec.method == "strapdown":
-        t0 = time.perf_counter()
-        traj = integrate_imu(rec.imu, start)
-        timings["strapdown"] = time.perf_counter() - t0
-        return Estimate(_decimate(traj, STRAPDOWN_OUTPUT_HZ), spec, start, timings=timings)
+        with stage("strapdown"):
+            traj = _decimate(integrate_imu(rec.imu, start), STRAPDOWN_OUTPUT_HZ)
+        return stage.result(traj, spec, start)
     if spec.method == "network":
         from mario_fg.nets.inference import network_trajectory
 
-        t0 = time.perf_counter()
-        traj = network_trajectory(rec, _shipped(spec.network_name(), spec), attitude_source(rec, spec), start)
-        timings["network"] = time.perf_counter() - t0
-        return Estimate(traj, spec, start, timings=timings)
+        with stage("network"), network_threads(spec):
+            traj = network_trajectory(rec, _shipped(spec.network_name(), spec), attitude_source(rec, spec), start)
+        return stage.result(traj, spec, start)
     if spec.method == "classical" and spec.smoother != "batch":
         from mario_fg.graph.incremental import solve_incremental
 
-        t0 = time.perf_counter()
-        result = solve_incremental(rec, _graph_config(spec), spec.smoother, spec.lag_s, progress=progress, start=start)
-        timings["smoother"] = time.perf_counter() - t0
-        return Estimate(result.trajectory, spec, start, timings=timings)
-    return _batch_graph(rec, spec, start, progress, timings)
+        with stage("smoother"):
+            result = solve_incremental(rec, _graph_config(spec), spec.smoother, spec.lag_s, progress=progress, start=start)
+        return stage.result(result.trajectory, spec, start)
+    with network_threads(spec):
+        return _batch_graph(rec, spec, start, progress, stage)
 
 
 def _graph_config(spec: EstimatorSpec) -> GraphConfig:
@@ -268,7 +304,7 @@ def _graph_config(spec: EstimatorSpec) -> GraphConfig:
     return replace(base, keyframe_hz=spec.keyframe_hz, sensors=auxiliary_sensors(analytic))
 
 
-def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress: bool, timings: dict[str, float]) -> Estimate:
+def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress: bool, stage: Stages) -> Estimate:
     """The classical or a learned batch graph: assemble, solve, and read the trajectory out."""
     from mario_fg.graph.builder import build_graph
     from mario_fg.graph.smoother import imu_rate_trajectory, solve_graph
@@ -279,35 +315,29 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
     if spec.method in LEARNED_GRAPHS:
         from mario_fg.nets.features import recording_streams
 
-        t0 = time.perf_counter()
-        source = attitude_source(rec, spec)
-        streams = recording_streams(rec, source, q0=start.q)
-        attitude = streams.R if source == "orient" else None  # the AHRS priors' attitude, when it is this one
-        timings["streams"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    cg = build_graph(rec, start, config, attitude)
-    timings["graph"] = time.perf_counter() - t0
+        with stage("streams"):
+            source = attitude_source(rec, spec)
+            streams = recording_streams(rec, source, q0=start.q)
+            attitude = streams.R if source == "orient" else None  # the AHRS priors' attitude, when it is this one
+    with stage("graph"):
+        cg = build_graph(rec, start, config, attitude)
     if streams is not None:
         from mario_fg.graph.learned import add_learned_factors
 
-        t0 = time.perf_counter()
-        add_learned_factors(cg, rec, start, _shipped(spec.network_name(), spec), spec.keyframe_hz, streams)
-        timings["learned"] = time.perf_counter() - t0
+        with stage("learned"):
+            add_learned_factors(cg, rec, start, _shipped(spec.network_name(), spec), spec.keyframe_hz, streams)
         if spec.graph_gets_sensors() and gait_cues(spec.sensors):
             from mario_fg.graph.gait import add_gait_factors
 
-            t0 = time.perf_counter()
-            add_gait_factors(cg, rec, streams)
-            timings["gait"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    solution = solve_graph(rec, cg, start, config, progress, spec.covariances)
-    timings["solve"] = time.perf_counter() - t0
+            with stage("gait"):
+                add_gait_factors(cg, rec, streams)
+    with stage("solve"):
+        solution = solve_graph(rec, cg, start, config, progress, spec.covariances)
     traj = solution.trajectory
     if spec.imu_rate:
-        t0 = time.perf_counter()
-        traj = imu_rate_trajectory(rec, solution)
-        timings["imu_rate"] = time.perf_counter() - t0
-    return Estimate(traj, spec, start, solution, dict(cg.detections), timings)
+        with stage("imu_rate"):
+            traj = imu_rate_trajectory(rec, solution)
+    return stage.result(traj, spec, start, solution, cg.detections)
 
 
 def _decimate(traj: Trajectory, rate_hz: float) -> Trajectory:
