@@ -150,6 +150,7 @@ class GraphConfig:
     ped_still_gyro_std: float = 0.1
     ped_still_sigma_m: float = 0.1
     ped_still_velocity_sigma: float = 0.1
+    ped_robust: str | None = None
     attitude_prior: bool = False
     attitude_prior_sigma_deg: float = 3.0
     attitude_prior_every_s: float = 1.0

@@ -16,7 +16,8 @@ What the field uses for head- or body-worn IMUs without learning (pedestrian dea
   windows): d = (N L, 0, free) in the heading frame H_i (x forward, y left, z up; vertical
   left to the barometer / IMU), sigma_forward = ``ped_sigma_frac`` |d| + ``ped_sigma_m``,
   sigma_lateral = ``ped_lateral_frac`` |d| + ``ped_sigma_m`` (the head looks around while
-  walking), Huber kernel (side steps, turns of the head).
+  walking), no robust kernel by default (``ped_robust``: with a Huber kernel a 5-min solve
+  settled in a minimum that treated the step factors as outliers, ATE 67 km against 13 m).
 * **Stillness**: a window without steps whose specific-force and rate spreads are below
   ``ped_still_accel_std`` / ``ped_still_gyro_std`` gets d = 0 (sigma ``ped_still_sigma_m``)
   and a zero-velocity factor at its end keyframe (sigma ``ped_still_velocity_sigma``: head
@@ -161,14 +162,14 @@ def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConf
         if still:
             sig = np.array([config.ped_still_sigma_m] * 2 + [FREE_SIGMA])
             z = np.zeros(3)
-            cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), z, np.diag(sig**2), robust="huber"))
+            cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), z, np.diag(sig**2), robust=config.ped_robust))
             cg.interval_factors[j - 1].append(cg.graph.size())
-            cg.graph.add(factors.zero_velocity_factor(V(j), config.ped_still_velocity_sigma, robust="huber"))
+            cg.graph.add(factors.zero_velocity_factor(V(j), config.ped_still_velocity_sigma, robust=config.ped_robust))
         elif n >= config.ped_min_steps:
             sig = np.array(
                 [config.ped_sigma_frac * d + config.ped_sigma_m, config.ped_lateral_frac * d + config.ped_sigma_m, FREE_SIGMA]
             )
             z = np.array([d, 0.0, 0.0])
-            cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), z, np.diag(sig**2), robust="huber"))
+            cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), z, np.diag(sig**2), robust=config.ped_robust))
             moving += 1
     return {"pedestrian_step_windows": moving, "pedestrian_still_windows": int(win.still.sum()), "pedestrian_steps": int(round(win.steps.sum()))}
