@@ -82,10 +82,10 @@ class GraphConfig:
       gyro or accelerometer bias difference lets that sensor's bias jump in that interval, on
       both IMUs (sigmas ``bias_jump_gyro_sigma`` rad/s, ``bias_jump_accel_sigma`` m/s^2); floors
       ``bias_jump_min_*``. The test no longer fires on fault-free recordings, but widening
-      hurt more than it helped on faulty ones (results/robustness.md, seed 9201: classical +all
-      with a primary-IMU jump 12.9 m unprotected against 1627 m protected; graph-fused TLIO
-      2.90 vs 3.65 m, and 3.23 vs 3.91 m for an IMU2 gyro jump): without knowing which IMU
-      jumped, freeing both lets the graph move the wrong one.
+      hurt more than it helped on faulty ones (results/robustness.md, seed 9201: an IMU2 gyro
+      jump, classical +all 4.51 m unprotected against 67.3 m protected, graph-fused TLIO 3.23
+      vs 3.91 m; a primary-IMU jump, graph-fused 2.90 vs 3.65 m, classical heading 1.5 vs
+      6.6 deg): without knowing which IMU jumped, freeing both lets the graph move the wrong one.
     * ``bridge_gaps``: keyframes continue every 1/keyframe_hz s through a primary-IMU
       dropout; IMU intervals overlapping a hole of over ``gap_factor`` sample periods are
       preintegrated with the noise densities of unknown head motion (``gap_*_noise_density``);
