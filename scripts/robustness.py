@@ -11,7 +11,9 @@ Two parts, both on fresh simulated ``mixed`` recordings (seeds never tuned on):
    on the clean recording (defaults), on the faulty one with the protection aimed at the fault
    off (``GraphConfig.without_protection(name)``) and on the faulty one with the defaults.
 
-    python scripts/robustness.py --seeds 9201 --duration 120 --fa-seeds 9301 9302 9303 9304 9305 9306 --fa-duration 300 --jobs 2
+    python scripts/robustness.py --seeds 9201 --duration 90 --fa-seeds 9301 9302 9303 9304 9305 9306 --fa-duration 300 --jobs 2
+
+(about 10 min on 2 lightly loaded cores; `--resume` keeps the runs of an earlier OUT.json)
 """
 
 from __future__ import annotations
