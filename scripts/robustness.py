@@ -8,8 +8,8 @@ Two parts, both on fresh simulated ``mixed`` recordings (seeds never tuned on):
 2. **Estimates**: for each fault (``mario_fg.sim.faults``, at the middle of the recording), the
    classical graph (+all, ``CLASSICAL``) and graph-fused TLIO (+all) through
    ``mario_fg.pipeline.estimate`` (benchmark protocol: start state from the truth, no alignment)
-   on the clean recording (defaults), on the faulty one with the protection aimed at the fault
-   off (``GraphConfig.without_protection(name)``) and on the faulty one with the defaults.
+   on the clean recording (every protection on), on the faulty one with the protection aimed at the fault
+   off (``GraphConfig.without_protection(name)``) and on the faulty one with every protection on.
 
     python scripts/robustness.py --seeds 9201 --duration 90 --fa-seeds 9301 9302 9303 9304 9305 9306 --fa-duration 300 --jobs 2
 
