@@ -1,17 +1,18 @@
-"""``mario-fg estimate`` gives the trajectories it gave before the estimator moved into
-``mario_fg.pipeline`` (issue 14).
+"""``mario-fg estimate --init-from-truth`` gives the trajectories pinned in ``data/pre_move_reference.npz``.
 
-``data/pre_move_reference.npz``: the output of ``mario_fg.commands.estimate.estimate`` at commit
-91d19a0 (the last one before the move) on ``default_recording(duration=12, seed=1, scenario="walk")``,
-for strapdown (every 8th pose kept), classical Base and network TLIO +All, each starting from the
-true initial state as it did then (now ``--init-from-truth``). At the move all ten methods and sets
-compared agreed to 0.0 m except those whose streams issue 12 changed on purpose (a set reads only
-the streams it names). A later change that alters these outputs on purpose must say so in its
-commit and replace the file with the new outputs.
+The file was first written from ``mario_fg.commands.estimate.estimate`` at commit 91d19a0, the
+last one before the estimator moved into ``mario_fg.pipeline`` (issue 14); at the move all ten
+methods and sets compared agreed to 0.0 m except the one whose streams issue 12 changed on
+purpose. Later changes that alter these outputs on purpose replace it and say so in their commit:
+the pedestrian model in the classical graph and the protocol-trained TLIO weights (issues 12, 13)
+did, rewritten with ``python tests/pipeline/test_pre_move_reference.py``.
+
+Recording: ``default_recording(duration=12, seed=1, scenario="walk")``; strapdown keeps every 8th pose.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,11 @@ REFERENCE = Path(__file__).parent / "data" / "pre_move_reference.npz"
 CASES = [("strapdown", "base", "tlio", 8), ("classical", "base", "tlio", 1), ("network", "all", "tlio", 1)]
 
 
+def run_case(recording: Path, out: Path, method: str, sensors: str, backbone: str) -> None:
+    args = ["estimate", str(recording), "--method", method, "--sensors", sensors, "--backbone", backbone, "--init-from-truth", "--quiet"]
+    assert main(args + ["--out", str(out)]) == 0
+
+
 @pytest.fixture(scope="module")
 def recording_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("pin") / "walk.h5"
@@ -34,13 +40,34 @@ def recording_file(tmp_path_factory):
 
 
 @pytest.mark.parametrize("method, sensors, backbone, every", CASES)
-def test_estimate_matches_the_pre_move_output(recording_file, tmp_path, method, sensors, backbone, every):
+def test_estimate_matches_the_pinned_output(recording_file, tmp_path, method, sensors, backbone, every):
     ref = np.load(REFERENCE)
     out = tmp_path / "est.tum"
-    args = ["estimate", str(recording_file), "--method", method, "--sensors", sensors, "--backbone", backbone, "--init-from-truth", "--quiet"]
-    assert main(args + ["--out", str(out)]) == 0
+    run_case(recording_file, out, method, sensors, backbone)
     traj = read_trajectory(out)
     key = f"{method}_{sensors}_{backbone}"
     np.testing.assert_allclose(traj.t[::every], ref[f"{key}_t"], atol=1e-8)
     np.testing.assert_allclose(traj.p[::every], ref[f"{key}_p"], atol=1e-6)
     np.testing.assert_allclose(np.abs(np.sum(traj.q[::every] * ref[f"{key}_q"], axis=1)), 1.0, atol=1e-8)
+
+
+def write_reference(folder: Path) -> None:
+    """Rewrite the pinned outputs with today's code (for a change that alters them on purpose)."""
+    recording = folder / "walk.h5"
+    save_recording(default_recording(duration=12.0, seed=1, scenario="walk"), recording)
+    arrays = {}
+    for method, sensors, backbone, every in CASES:
+        out = folder / f"{method}.tum"
+        run_case(recording, out, method, sensors, backbone)
+        traj = read_trajectory(out)
+        for name in "tpq":
+            arrays[f"{method}_{sensors}_{backbone}_{name}"] = getattr(traj, name)[::every]
+    np.savez_compressed(REFERENCE, **arrays)
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        write_reference(Path(tmp))
+    sys.exit(0)
