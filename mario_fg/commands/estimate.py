@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
 
@@ -15,6 +16,9 @@ from mario_fg.data.trajectory import write_trajectory
 from mario_fg.errors import InputError
 from mario_fg.pipeline import ATTITUDES, BACKBONES, METHODS, SMOOTHERS, EstimatorSpec
 from mario_fg.sensors import SENSOR_SETS
+
+PEDESTRIAN_COUNTS = "pedestrian_"
+"""Detections that count the pedestrian model's steps and still windows, not faults."""
 
 
 def spec_from_args(args: argparse.Namespace) -> EstimatorSpec:
@@ -52,6 +56,9 @@ def run(args: argparse.Namespace) -> int:
         result = estimate(rec, spec, progress=not args.quiet)
     wall = time.perf_counter() - t0
     write_trajectory(args.out, result.trajectory)
+    fired = {k: v for k, v in result.detections.items() if v and not k.startswith(PEDESTRIAN_COUNTS)}
+    if fired:
+        warnings.warn("fault protections fired: " + ", ".join(f"{k} {v}" for k, v in sorted(fired.items())) + " (docs/robustness.md)", stacklevel=1)
     duration = float(imu_t[-1] - imu_t[0])
     print(f"{args.method} ({args.sensors}): {len(result.trajectory)} poses over {duration:.1f} s in {wall:.2f} s "
           f"({duration / max(wall, 1e-9):.0f}x real time) -> {args.out}")
