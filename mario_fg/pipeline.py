@@ -183,7 +183,10 @@ def _check_recording(rec: Recording, spec: EstimatorSpec) -> None:
             raise InputError(f"recording lasts {rec.duration:.3f} s, too short for {spec.method}: {spec.backbone} needs more than {window_s:g} s (one window)")
     missing = sorted(s for s in spec.reads() if getattr(rec, s) is None)
     if missing:
-        warnings.warn(f"recording has no {', '.join(missing)} stream: sensor set '{spec.sensors}' runs without it", stacklevel=3)
+        network_sees = spec.method == "network" or spec.method in LEARNED_GRAPHS and LEARNED_GRAPHS[spec.method][0]
+        how = (f"the {spec.network_name()} network gets placeholders for it (imu2: the primary IMU; baro, mag: zeros)"
+               if network_sees else f"sensor set '{spec.sensors}' runs without it")
+        warnings.warn(f"recording has no {', '.join(missing)} stream: {how}", stacklevel=3)
 
 
 def _shipped(name: str, spec: EstimatorSpec) -> str:
