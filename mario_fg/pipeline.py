@@ -121,8 +121,11 @@ class EstimatorSpec:
             return self.model
         if self.method in ("strapdown", "classical"):
             return None
-        sees = self.method == "network" or LEARNED_GRAPHS[self.method][0]
-        return f"{self.backbone}-{self.sensors if sees else 'base'}"
+        return f"{self.backbone}-{self.sensors if self.network_sees_sensors() else 'base'}"
+
+    def network_sees_sensors(self) -> bool:
+        """Whether the network is the sensor set's fused one (network, network-fused, hybrid) rather than Base."""
+        return self.method == "network" or self.method in LEARNED_GRAPHS and LEARNED_GRAPHS[self.method][0]
 
     def graph_gets_sensors(self) -> bool:
         """Whether the graph holds the sensor set's analytic factors (classical, graph-fused, hybrid)."""
@@ -183,9 +186,8 @@ def _check_recording(rec: Recording, spec: EstimatorSpec) -> None:
             raise InputError(f"recording lasts {rec.duration:.3f} s, too short for {spec.method}: {spec.backbone} needs more than {window_s:g} s (one window)")
     missing = sorted(s for s in spec.reads() if getattr(rec, s) is None)
     if missing:
-        network_sees = spec.method == "network" or spec.method in LEARNED_GRAPHS and LEARNED_GRAPHS[spec.method][0]
         how = (f"the {spec.network_name()} network gets placeholders for it (imu2: the primary IMU; baro, mag: zeros)"
-               if network_sees else f"sensor set '{spec.sensors}' runs without it")
+               if spec.network_sees_sensors() else f"sensor set '{spec.sensors}' runs without it")
         warnings.warn(f"recording has no {', '.join(missing)} stream: {how}", stacklevel=3)
 
 
