@@ -56,6 +56,7 @@ from mario_fg.data.h5format import save_recording
 from mario_fg.data.recording import Recording
 from mario_fg.data.tlio import export_tlio
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, write_tum
+from mario_fg.data.windows import stream_rows
 from mario_fg.sim import SimConfig, simulate_recording
 
 YEAR_NS = 365 * 24 * 3600 * 10**9
@@ -217,12 +218,9 @@ def _replace(f: h5py.File, name: str, data) -> None:
 
 
 def cut_stream(rec: Recording, role: str, keep) -> None:
-    s = getattr(rec, role)
-    sel = keep(s.t)
-    for name in ("t", "gyro", "accel", "field", "pressure", "temperature"):
-        x = getattr(s, name, None)
-        if x is not None:
-            setattr(s, name, x[sel])
+    """Keep the samples of stream ``role`` where ``keep(t)`` is true (every per-sample array)."""
+    stream = getattr(rec, role)
+    setattr(rec, role, stream_rows(stream, keep(stream.t)))
 
 
 def flip_bit(x: np.ndarray, index: tuple, bit: int) -> np.ndarray:

@@ -54,6 +54,11 @@ def window_rows(times: dict[str, np.ndarray], t_a: float, t_b: float) -> dict[st
     return rows
 
 
+def stream_rows(stream, rows):
+    """A copy of ``stream`` (any sampled stream or ground truth) with only its samples ``rows`` (a slice, mask or indices)."""
+    return dataclasses.replace(stream, **{f: getattr(stream, f)[rows] for f in _SAMPLE_FIELDS if getattr(stream, f, None) is not None})
+
+
 class MemoryWindows:
     """Windows of a recording already in memory (views, no copies)."""
 
@@ -68,7 +73,7 @@ class MemoryWindows:
             streams["ground_truth"] = GroundTruth(t=gt.t, p=gt.p, q=gt.q, v=gt.v)
         rows = window_rows({role: s.t for role, s in streams.items()}, t_a, t_b)
         cut = {
-            role: dataclasses.replace(s, **{f: getattr(s, f)[rows[role]] for f in _SAMPLE_FIELDS if getattr(s, f, None) is not None})
+            role: stream_rows(s, rows[role])
             for role, s in streams.items()
         }
         return Recording(start_ns=self.rec.start_ns, metadata=self.rec.metadata, **cut)

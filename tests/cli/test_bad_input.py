@@ -28,6 +28,7 @@ from mario_fg.data.h5format import save_recording
 from mario_fg.data.recording import Recording
 from mario_fg.data.tlio import export_tlio
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, read_tum, write_tum
+from mario_fg.data.windows import stream_rows
 
 ARIA_VRS = "aria/gen1_aea_recording/recording.vrs"
 
@@ -65,12 +66,8 @@ def _save(tmp_path: Path, rec: Recording, name: str = "rec.h5") -> Path:
 
 def _cut(rec: Recording, role: str, keep) -> None:
     """Keep the samples of stream ``role`` where ``keep(t)`` is true (every per-sample array)."""
-    s = getattr(rec, role)
-    sel = keep(s.t)
-    for name in ("t", "gyro", "accel", "field", "pressure", "temperature"):
-        x = getattr(s, name, None)
-        if x is not None:
-            setattr(s, name, x[sel])
+    stream = getattr(rec, role)
+    setattr(rec, role, stream_rows(stream, keep(stream.t)))
 
 
 def _tum(path: Path, t: np.ndarray) -> Path:
