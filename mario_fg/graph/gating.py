@@ -24,6 +24,7 @@ All run before the solve, from the raw streams, so they cost a few vectorised pa
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import sqrt
 
 import numpy as np
 from scipy.ndimage import maximum_filter1d, uniform_filter1d
@@ -91,18 +92,28 @@ def up_in_body(imu: ImuStream, t: np.ndarray, tau_s: float = 2.0, rate_hz: float
     w = (cw[idx[1:]] - cw[idx[:-1]]) / count
     f = (cf[idx[1:]] - cf[idx[:-1]]) / count
     f_dir = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-9)
-    alpha = min(dt / tau_s, 1.0)
     u = f_dir[:20].mean(axis=0)
-    u /= np.linalg.norm(u)
-    out = np.empty_like(f_dir)
-    for k in range(len(f_dir)):
-        u = u - np.cross(w[k], u) * dt
-        u = u + alpha * (f_dir[k] - u)
-        u /= np.linalg.norm(u)
-        out[k] = u
+    out = _complementary(w, f_dir, u / np.linalg.norm(u), dt, min(dt / tau_s, 1.0))
     mid = 0.5 * (edges[1:] + edges[:-1])
     up = np.column_stack([np.interp(t, mid, out[:, k]) for k in range(3)])
     return up / np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-9)
+
+
+def _complementary(w: np.ndarray, f_dir: np.ndarray, u0: np.ndarray, dt: float, alpha: float) -> np.ndarray:
+    """The filter of :func:`up_in_body` (N,3) from ``u0``: per step u <- u - (w x u) dt, then
+    u <- u + alpha (f_dir - u), normalised. The recursion is sequential (the normalisation makes
+    it nonlinear), so it runs on Python floats: ``np.cross`` and ``np.linalg.norm`` on (3,) arrays
+    cost 41 us a step (0.25 CPU-s per 60 s of recording at 100 Hz), these 2.6 us, same result."""
+    ux, uy, uz = (float(x) for x in u0)
+    rows = []
+    for (wx, wy, wz), (fx, fy, fz) in zip(w.tolist(), f_dir.tolist()):
+        cx, cy, cz = wy * uz - wz * uy, wz * ux - wx * uz, wx * uy - wy * ux
+        ux, uy, uz = ux - cx * dt, uy - cy * dt, uz - cz * dt
+        ux, uy, uz = ux + alpha * (fx - ux), uy + alpha * (fy - uy), uz + alpha * (fz - uz)
+        norm = sqrt(ux * ux + uy * uy + uz * uz)
+        ux, uy, uz = ux / norm, uy / norm, uz / norm
+        rows.append((ux, uy, uz))
+    return np.array(rows, dtype=float).reshape(-1, 3)
 
 
 @dataclass
