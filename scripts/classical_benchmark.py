@@ -1,121 +1,138 @@
-"""Classical baseline on long simulated recordings: strapdown vs the analytic graph per sensor set.
+"""Classical baseline on the benchmark protocol's held-out recordings: strapdown vs the analytic graph per sensor set.
 
-Targets (issue 4): vertical ATE at least 10x lower than strapdown with the barometer, and a
-heading error that stays bounded with the magnetometer (compared over the first and last
-quarter of the recording). Every estimator runs in its own process (peak RSS per run).
+Every recording of a protocol split (default ``test``: 10 unseen people x 2 x 300 s) runs
+through ``mario_fg.pipeline.estimate`` with ``init_from_truth=True`` (the benchmark protocol:
+true start state, no alignment). Target (issue 12): classical ``+all`` (pedestrian model)
+drift <= 10 % of the true path. ``--sim-duration`` runs one long simulated recording instead
+(seed ``--seed``, scenario ``--scenario``). Estimators run one after another in this process.
 
-    python scripts/classical_benchmark.py --duration 1200 --seeds 0 --workers 2
+    python scripts/classical_benchmark.py --split test
+    python scripts/classical_benchmark.py --sim-duration 1200 --seed 0 --out results/classical_benchmark_long
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
-import resource
 import time
-from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
+from _common import peak_rss_mb, provenance, score, single_thread
 
-from mario_fg.atomic import write_text_atomic
-from mario_fg.data.trajectory import ground_truth_trajectory
-from mario_fg.eval import evaluate_trajectories
-from mario_fg.eval.association import associate
-from mario_fg.eval.metrics import heading_rmse_deg
-from mario_fg.graph.config import CLASSICAL
+from mario_fg.ablate.sequences import crop_recording
+from mario_fg.atomic import write_report
+from mario_fg.data.h5format import load_recording
+from mario_fg.data.recording import Recording
+from mario_fg.eval.metrics import path_length
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sim import SimConfig, simulate_recording
+from mario_fg.train.dataset import DataConfig, benchmark_root, split_files
 
-ESTIMATORS = (
-    ("strapdown", "base", False),
-    ("classical", "base", False),
-    ("classical", "baro", False),
-    ("classical", "mag", False),
-    ("classical", "mag", True),
-    ("classical", "all", False),
-    ("classical", "all", True),
-)
-"""(method, sensors, AHRS attitude priors): `mario-fg estimate --method classical` is AHRS-aided (True) when it has the magnetometer."""
+ESTIMATORS = (("strapdown", "base"), ("classical", "base"), ("classical", "baro"), ("classical", "all"))
+KEYS = ("ate", "ate_h", "ate_v", "heading_rmse_deg", "drift_pct")
+TARGET_DRIFT_PCT = 10.0
 
 
-def _run(job: tuple[str, str, bool, str, float, int]) -> dict:
-    method, sensors, ahrs, scenario, duration, seed = job
-    rec = simulate_recording(SimConfig(scenario=scenario, duration=duration, seed=seed))
-    t0 = time.perf_counter()
-    traj = estimate(rec, EstimatorSpec(method, sensors, graph=replace(CLASSICAL, attitude_prior=ahrs), init_from_truth=True)).trajectory
-    wall = time.perf_counter() - t0
-    gt = ground_truth_trajectory(rec.ground_truth)
-    m = evaluate_trajectories(traj, gt).metrics
-    matched = associate(traj, gt)
-    quarter = len(matched.t) // 4
-    return {
-        "method": method, "sensors": sensors, "ahrs": ahrs, "seed": seed, "wall_s": wall, "x_real_time": rec.duration / wall,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "heading_rmse_first_quarter_deg": heading_rmse_deg(matched.est.q[:quarter], matched.gt.q[:quarter]),
-        "heading_rmse_last_quarter_deg": heading_rmse_deg(matched.est.q[-quarter:], matched.gt.q[-quarter:]),
-        **m,
-    }
+def recordings(a: argparse.Namespace) -> tuple[list[tuple[str, Path | None]], str]:
+    """(name, file) of each recording to run and a one-line description of the data."""
+    if a.sim_duration:
+        return [(f"sim-{a.scenario}-seed{a.seed}", None)], f"one simulated '{a.scenario}' recording, {a.sim_duration:g} s, seed {a.seed}"
+    root = benchmark_root(DataConfig(root="protocol"))
+    files = split_files(root, a.split)[: a.limit or None]
+    crop = f", cropped to {a.crop:g} s" if a.crop else ""
+    return [(f.stem, f) for f in files], f"benchmark protocol ({root.name}) '{a.split}' split, {len(files)} recordings{crop}"
+
+
+def load(a: argparse.Namespace, path: Path | None) -> Recording:
+    """The recording at ``path`` (cropped to ``--crop`` s) or the simulated one."""
+    if path is None:
+        return simulate_recording(SimConfig(scenario=a.scenario, duration=a.sim_duration, seed=a.seed))
+    rec = load_recording(path)
+    return crop_recording(rec, rec.imu.t[0] + a.crop) if a.crop else rec
+
+
+def run(rec: Recording, method: str, sensors: str) -> dict:
+    """Metrics, solver iterations and CPU seconds of one estimator on ``rec``."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    est = estimate(rec, EstimatorSpec(method, sensors, init_from_truth=True))
+    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    solver = getattr(est.solution, "solver", None) or {}
+    return {"method": method, "sensors": sensors, "cpu_s": cpu, "wall_s": wall, "lm_iterations": solver.get("iterations"),
+            "lm_stop": solver.get("stop"), **{k: v for k, v in score(est.trajectory, rec).items() if k in KEYS}}
+
+
+def _stats(rows: list[dict], key: str) -> str:
+    x = np.array([r[key] for r in rows], dtype=float)
+    return f"{x.mean():.2f} ± {x.std():.2f}"
 
 
 def _markdown(payload: dict) -> str:
-    rows = payload["runs"]
+    runs = payload["runs"]
+    src = payload["_source"]
     lines = [
-        "# Classical baseline on long simulated recordings",
+        "# Classical baseline on held-out recordings",
         "",
-        "Generated by `scripts/classical_benchmark.py`; do not edit by hand. Command:",
+        f"Generated by `{src['command']}` (commit {src['commit']}); do not edit by hand.",
         "",
-        f"    {payload['command']}",
+        f"Data: {src['data']}; mean path {np.mean([r['path_m'] for r in payload['recordings']]):.0f} m, "
+        f"mean duration {np.mean([r['duration_s'] for r in payload['recordings']]):.0f} s. Benchmark protocol: the estimate starts "
+        "from the true initial state (`init_from_truth=True`), then reads only the sensors its set names; no alignment. "
+        "Batch smoother, `graph.config.CLASSICAL` (pedestrian model on). Drift = end-point error / true path length. "
+        "CPU s = process time of `estimate` (one thread).",
         "",
-        f"Data: {payload['data']}. Batch smoother, 10 Hz keyframes, `graph.config.CLASSICAL` (AHRS priors as the column says); the estimate starts",
-        "from the true initial state; no alignment. Heading = azimuth of the CPF forward axis.",
-        "",
-        "| estimator | sensors | AHRS priors | ATE m | ATE-H m | ATE-V m | heading RMSE deg | heading 1st / last quarter deg | rot RMSE deg | x real time |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| estimator | sensors | ATE m | ATE-H m | ATE-V m | heading RMSE deg | drift % | recordings drift <= 10 % | LM iterations | CPU s |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for method, sensors, ahrs in ESTIMATORS:
-        sel = [r for r in rows if (r["method"], r["sensors"], r["ahrs"]) == (method, sensors, ahrs)]
+    for method, sensors in ESTIMATORS:
+        sel = [r for r in runs if (r["method"], r["sensors"]) == (method, sensors)]
         if not sel:
             continue
-
-        def mean(key: str) -> float:
-            return float(np.mean([r[key] for r in sel]))
-
+        it = [r["lm_iterations"] for r in sel if r["lm_iterations"] is not None]
+        ok = sum(r["drift_pct"] <= TARGET_DRIFT_PCT for r in sel)
         lines.append(
-            f"| {method} | {sensors} | {'yes' if ahrs else 'no'} | {mean('ate'):.1f} | {mean('ate_h'):.1f} | {mean('ate_v'):.2f} | {mean('heading_rmse_deg'):.1f} | "
-            f"{mean('heading_rmse_first_quarter_deg'):.1f} / {mean('heading_rmse_last_quarter_deg'):.1f} | {mean('rot_rmse_deg'):.1f} | {mean('x_real_time'):.1f} |"
+            f"| {method} | {sensors} | {' | '.join(_stats(sel, k) for k in KEYS)} | {ok} / {len(sel)} | "
+            f"{f'{np.mean(it):.0f} (max {max(it)})' if it else '-'} | {_stats(sel, 'cpu_s')} |"
         )
-    sd = {r["seed"]: r["ate_v"] for r in rows if r["method"] == "strapdown"}
-    baro = {r["seed"]: r["ate_v"] for r in rows if (r["method"], r["sensors"]) == ("classical", "baro")}
-    ratios = [sd[s] / baro[s] for s in sd if s in baro and baro[s] > 0]
-    if ratios:
-        lines += ["", f"Vertical ATE, strapdown / classical +baro, per seed: {', '.join(f'{x:.0f}x' for x in ratios)} (target >= 10x)."]
-    lines += ["", "Means over the seeds; per-run figures (and peak RSS) in the JSON beside this file."]
+    lines += ["", "Mean ± std over the recordings. Per recording (ATE m / drift %):", "",
+              "| recording | path m | duration s | " + " | ".join(f"{m} {s}" for m, s in ESTIMATORS) + " |",
+              "|---|---:|---:|" + "---:|" * len(ESTIMATORS)]
+    for info in payload["recordings"]:
+        cells = []
+        for method, sensors in ESTIMATORS:
+            r = next((r for r in runs if (r["recording"], r["method"], r["sensors"]) == (info["name"], method, sensors)), None)
+            cells.append(f"{r['ate']:.1f} / {r['drift_pct']:.1f}" if r else "-")
+        lines.append(f"| {info['name']} | {info['path_m']:.0f} | {info['duration_s']:.0f} | " + " | ".join(cells) + " |")
+    lines += ["", "Per-run figures (ATE-H, ATE-V, heading, LM stop reason, CPU and wall s) in the JSON beside this file."]
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=1200.0)
+    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
+    parser.add_argument("--limit", type=int, default=0, help="first N recordings of the split (0: all)")
+    parser.add_argument("--crop", type=float, default=0.0, help="crop each recording to its first CROP s (0: whole)")
+    parser.add_argument("--estimators", nargs="+", default=[f"{m}:{s}" for m, s in ESTIMATORS], help="method:sensors")
+    parser.add_argument("--sim-duration", type=float, default=0.0, help="run one simulated recording of this length (s) instead")
     parser.add_argument("--scenario", default="mixed")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="results/classical_benchmark")
     a = parser.parse_args()
-    jobs = [(m, s, ahrs, a.scenario, a.duration, seed) for seed in a.seeds for m, s, ahrs in ESTIMATORS]
-    with mp.get_context("spawn").Pool(a.workers, maxtasksperchild=1) as pool:
-        runs = []
-        for r in pool.imap_unordered(_run, jobs):
+    single_thread()
+    chosen = [tuple(e.split(":")) for e in a.estimators]
+    recs, data = recordings(a)
+    runs, infos = [], []
+    for name, path in recs:
+        rec = load(a, path)
+        gt = rec.ground_truth
+        infos.append({"name": name, "path_m": path_length(gt.p), "duration_s": float(gt.t[-1] - gt.t[0])})
+        for method, sensors in chosen:
+            r = {"recording": name, **run(rec, method, sensors)}
             runs.append(r)
-            print(json.dumps({k: r[k] for k in ("method", "sensors", "ahrs", "seed", "ate", "ate_v", "heading_rmse_deg", "x_real_time")}), flush=True)
-    runs.sort(key=lambda r: (r["seed"], ESTIMATORS.index((r["method"], r["sensors"], r["ahrs"]))))
-    payload = {
-        "command": f"python scripts/classical_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seeds {' '.join(map(str, a.seeds))} --workers {a.workers}",
-        "data": f"simulated '{a.scenario}' recordings, {a.duration:g} s, seeds {', '.join(map(str, a.seeds))}",
-        "runs": runs,
-    }
-    write_text_atomic(f"{a.out}.json", json.dumps(payload, indent=2) + "\n")
-    write_text_atomic(f"{a.out}.md", _markdown(payload))
+            print(json.dumps({k: r[k] for k in ("recording", "method", "sensors", "ate", "drift_pct", "heading_rmse_deg", "cpu_s", "lm_iterations")}), flush=True)
+    payload = {"_source": provenance(data=data, seed=a.seed if a.sim_duration else "protocol"), "recordings": infos, "runs": runs,
+               "peak_rss_mb": peak_rss_mb()}
+    write_report(a.out, payload, _markdown(payload))
 
 
 if __name__ == "__main__":
