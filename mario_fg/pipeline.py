@@ -31,6 +31,7 @@ import time
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -71,7 +72,9 @@ class EstimatorSpec:
     ``graph``: base graph settings (``keyframe_hz`` and ``sensors`` override it; default
     ``CLASSICAL`` for the classical graph, ``GraphConfig()`` for the learned ones);
     ``covariances`` (batch graphs): marginal covariances of the keyframe poses and velocities;
-    ``attitude``: the networks' test-time attitude (:data:`ATTITUDES`).
+    ``attitude``: the networks' test-time attitude (:data:`ATTITUDES`); ``calibration``: a
+    calibration file (``scripts/calibrate_learned.py`` format) for the learned factors and gait cues
+    instead of the shipped ``weights/calibration.json`` (empty: the shipped one).
     """
 
     method: str = "classical"
@@ -86,6 +89,7 @@ class EstimatorSpec:
     graph: GraphConfig | None = None
     covariances: bool = False
     attitude: str = "auto"
+    calibration: str = ""
 
     def check(self) -> None:
         """:class:`InputError` naming the option when the spec is not a runnable combination."""
@@ -112,6 +116,8 @@ class EstimatorSpec:
             raise InputError(f"unknown attitude source {self.attitude!r}; choose one of {', '.join(ATTITUDES)}")
         if self.attitude == "orient" and "mag" not in self.reads():
             raise InputError(f"attitude 'orient' needs the magnetometer, which sensor set '{self.sensors}' does not read")
+        if self.calibration and not Path(self.calibration).is_file():
+            raise InputError(f"calibration file {self.calibration}: not found")
         if self.model and self.method != "network":
             raise InputError(f"model '{self.model}' runs with method 'network' only, not {self.method}")
 
@@ -330,12 +336,12 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
         from mario_fg.graph.learned import add_learned_factors
 
         with stage("learned"):
-            add_learned_factors(cg, rec, start, _shipped(spec.network_name(), spec), spec.keyframe_hz, streams)
+            add_learned_factors(cg, rec, start, _shipped(spec.network_name(), spec), spec.keyframe_hz, streams, _calibration_file(spec))
         if spec.graph_gets_sensors() and gait_cues(spec.sensors):
             from mario_fg.graph.gait import add_gait_factors
 
             with stage("gait"):
-                add_gait_factors(cg, rec, streams)
+                add_gait_factors(cg, rec, streams, calibration_file=_calibration_file(spec))
     with stage("solve"):
         solution = solve_graph(rec, cg, start, config, progress, spec.covariances)
     traj = solution.trajectory
@@ -343,6 +349,13 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
         with stage("imu_rate"):
             traj = imu_rate_trajectory(rec, solution)
     return stage.result(traj, spec, start, solution, cg.detections)
+
+
+def _calibration_file(spec: EstimatorSpec) -> Path:
+    """The calibration file of the spec's learned factors and gait cues."""
+    from mario_fg.graph.learned import CALIBRATION_FILE
+
+    return Path(spec.calibration) if spec.calibration else CALIBRATION_FILE
 
 
 def _decimate(traj: Trajectory, rate_hz: float) -> Trajectory:

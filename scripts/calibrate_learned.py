@@ -1,10 +1,13 @@
-"""Calibrate the learned factors and PoseNet gait cues on the simulated validation split.
+"""Calibrate the learned factors and PoseNet gait cues on the benchmark protocol's validation split.
 
-    python scripts/calibrate_learned.py [--recordings 2] [--compare 2] [--compare-seconds 60]
+    python scripts/calibrate_learned.py [--recordings 2] [--select 2] [--backbones tlio airio ronin eqnio] [--no-gait]
 
-Data: the shipped models' benchmark (``scripts/train_shipped.py`` DATA: 10 subjects x 2 x 150 s,
-benchmark seed 0); every second validation recording (``--recordings`` of them, two subjects),
-network inputs with the estimated attitude (mario_fg.orient), keyframes at 10 Hz.
+Data: the shipped models' data (``mario_fg.train.config.SHIPPED_DATA``: the benchmark protocol,
+``mario_fg.sim.benchmark.PROTOCOL``); validation subjects only (never the test split): every second
+validation recording for the fit (``--recordings``), the other ones for the overlap selection
+(``--select``). Network inputs on the attitude the pipeline gives the model's own sensor set
+(``mario_fg.pipeline.attitude_source``: the orientation smoother when the set reads the
+magnetometer, else gyro + accelerometer ``imu``), keyframes at 10 Hz.
 
 Per shipped backbone model (``list_models()``): the measurement at every keyframe
 (``mario_fg.graph.learned.learned_measurements``) against ground truth; NEES per measurement
@@ -12,17 +15,17 @@ Per shipped backbone model (``list_models()``): the measurement at every keyfram
 covariance ("before"), the fitted NEES scale and NEES/coverage with the scaled covariance
 ("after"). Overlap handling: the integrated autocorrelation time tau of the whitened errors of
 consecutive keyframes, summed over the lags of one input window (``window``) or up to
-``MAX_LAG_S`` (``full``), or none; per backbone the candidate with the lowest graph-fused ATE of
-its base model on one validation-subject recording (``VAL_SELECTION_RECORDING``) is kept.
-Gait cues (``mario_fg.graph.gait``, PoseNet on the estimated attitude): the largest stillness
-threshold whose detections are at least ``MIN_PRECISION`` truly still (head speed below
-``STILL_SPEED`` over the window), the
-zero-velocity sigma (RMS true velocity where detected), per-axis gain and sigma of the
-stance-kinematics velocity (least squares, gain clipped to [0, 1.5]); the velocity cue is kept
-only with skill (1 - residual / truth variance) >= ``MIN_SKILL``.
-Writes mario_fg/weights/calibration.json, then (``--compare``) runs graph-fused per backbone
-with base / pose / all on held-out test-subject recordings simulated for ``--compare-seconds``
-and writes results/learned_calibration.md (+ .json).
+``MAX_LAG_S`` (``full``), or none; per backbone the candidate with the lowest mean graph-fused
+Base ATE (``mario_fg.pipeline.estimate``, benchmark protocol start) on the selection recordings is
+kept for all the backbone's models.
+Gait cues (``mario_fg.graph.gait``, PoseNet on the ``imu`` attitude, that of +Pose): the largest
+stillness threshold whose detections are at least ``MIN_PRECISION`` truly still (head speed below
+``STILL_SPEED`` over the window), the zero-velocity sigma (RMS true velocity where detected),
+per-axis gain and sigma of the stance-kinematics velocity (least squares, gain clipped to
+[0, 1.5]); the velocity cue is kept only with skill (1 - residual / truth variance) >= ``MIN_SKILL``.
+Entries of backbones not named in ``--backbones`` (and the gait entry with ``--no-gait``) are kept
+from the existing file. Writes mario_fg/weights/calibration.json and results/learned_calibration.md
+(+ .json). Held-out comparisons of the calibrated graphs: ``mario-fg ablate``.
 """
 
 from __future__ import annotations
@@ -30,43 +33,36 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train_shipped import DATA
-
 from mario_fg.atomic import write_report, write_text_atomic
 from mario_fg.data.h5format import load_recording
 from mario_fg.data.trajectory import ground_truth_trajectory
-from mario_fg.estimate.strapdown import initial_state
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.geometry import heading, rot_z
-from mario_fg.graph.builder import build_graph, keyframe_times
-from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.builder import keyframe_times
 from mario_fg.graph.gait import CALIBRATION_NAME, GaitConfig, posenet_cues, window_max
 from mario_fg.graph.learned import (
     CALIBRATION_FILE,
     MEASUREMENT_KIND,
     WINDOW,
     Calibration,
-    add_measurements,
     coverage,
     fit_calibration,
     keyframe_samples,
     learned_measurements,
     model_arch,
     nees,
-    network_streams,
 )
-from mario_fg.graph.smoother import solve_graph
 from mario_fg.nets.features import RATE_HZ
 from mario_fg.nets.registry import list_models
 from mario_fg.pipeline import EstimatorSpec, estimate
-from mario_fg.sim import SimConfig, simulate_recording
+from mario_fg.sensors import READS
+from mario_fg.train.config import SHIPPED_DATA as DATA
 from mario_fg.train.dataset import benchmark_root, cached_streams, split_files
 
 KEYFRAME_HZ = 10.0
@@ -76,10 +72,11 @@ MIN_SKILL = 0.1
 MIN_PRECISION = 0.98
 """A false stillness (zero velocity while walking) costs far more than a missed one."""
 MAX_LAG_S = 5.0
-VAL_SELECTION_RECORDING = ("mixed", 402, 4)
-"""Validation subject 4 of the benchmark, a seed of its own, for choosing the overlap handling."""
-COMPARE_RECORDINGS = [("mixed", 800, 8), ("walk", 901, 9), ("stairs", 801, 8)]
-"""Held-out test subjects (8, 9 of the benchmark) and seeds, simulated at --compare-seconds."""
+
+
+def model_attitude(name: str) -> str:
+    """The pipeline's attitude source for the model's own sensor set (``pipeline.attitude_source``)."""
+    return "orient" if "mag" in READS[model_arch(name)[1]] else "imu"
 
 
 def _stats(n: np.ndarray) -> dict:
@@ -112,27 +109,24 @@ def calibrate_model(name: str, recs: list[tuple]) -> dict:
     }
 
 
-def choose_overlap(models: dict, seconds: float) -> dict[str, dict]:
-    """Per backbone: graph-fused ATE of its base model with each overlap candidate on one
-    validation-subject recording simulated for ``seconds``; the best candidate is used for all
-    of the backbone's models."""
-    scenario, seed, subject = VAL_SELECTION_RECORDING
-    rec = simulate_recording(SimConfig(scenario=scenario, duration=seconds, seed=seed, subject_id=subject))
-    gt = ground_truth_trajectory(rec.ground_truth)
-    config = GraphConfig(keyframe_hz=KEYFRAME_HZ, sensors=SENSOR_SETS["base"])
-    start = initial_state(rec)
-    st = network_streams(rec, start)
+def choose_overlap(models: dict, files: list[Path]) -> dict[str, dict]:
+    """Per backbone: mean graph-fused Base ATE (m) with each overlap candidate of its base model on the
+    selection recordings ``files``; the best candidate is used for all of the backbone's models."""
+    recs = [load_recording(f) for f in files]
+    gts = [ground_truth_trajectory(r.ground_truth) for r in recs]
     choice = {}
-    for backbone in WINDOW:
-        entry = models[f"{backbone}-base"]
-        ates = {}
-        for label, tau in entry["overlap_candidates_s"].items():
-            cg = build_graph(rec, start, config)
-            meas = learned_measurements(st, keyframe_samples(cg.kf_t, rec), f"{backbone}-base", KEYFRAME_HZ)
-            add_measurements(cg, meas, Calibration(entry["nees_scale"], tau).variance_scale(KEYFRAME_HZ))
-            ates[label] = float(evaluate_trajectories(solve_graph(rec, cg, start, config).trajectory, gt).metrics["ate"])
-            print(backbone, label, ates[label], flush=True)
-        choice[backbone] = {"ate": ates, "chosen": min(ates, key=ates.get)}
+    with tempfile.TemporaryDirectory() as tmp:
+        for backbone in sorted({model_arch(n)[0] for n in models}):
+            entry = models[f"{backbone}-base"]
+            ates = {}
+            for label, tau in entry["overlap_candidates_s"].items():
+                path = Path(tmp) / f"{backbone}-{label}.json"
+                path.write_text(json.dumps({"models": {f"{backbone}-base": {"nees_scale": entry["nees_scale"], "correlation_s": tau}}}))
+                spec = EstimatorSpec("graph-fused", "base", backbone, keyframe_hz=KEYFRAME_HZ, init_from_truth=True, calibration=str(path))
+                per = [float(evaluate_trajectories(estimate(r, spec).trajectory, gt).metrics["ate"]) for r, gt in zip(recs, gts)]
+                ates[label] = float(np.mean(per))
+                print(backbone, label, [round(a, 2) for a in per], flush=True)
+            choice[backbone] = {"ate": ates, "chosen": min(ates, key=ates.get)}
     return choice
 
 
@@ -176,52 +170,38 @@ def calibrate_gait(recs: list[tuple]) -> dict:
     }
 
 
-def compare(seconds: float, n: int) -> list[dict]:
-    """ATE of graph-fused per backbone with base / pose / all on held-out simulated recordings."""
-    rows = []
-    for scenario, seed, subject in COMPARE_RECORDINGS[:n]:
-        rec = simulate_recording(SimConfig(scenario=scenario, duration=seconds, seed=seed, subject_id=subject))
-        gt = ground_truth_trajectory(rec.ground_truth)
-        for backbone in WINDOW:
-            for sensors in ("base", "pose", "all"):
-                t0 = time.perf_counter()
-                traj = estimate(rec, EstimatorSpec("graph-fused", sensors, backbone, keyframe_hz=KEYFRAME_HZ, init_from_truth=True)).trajectory
-                m = evaluate_trajectories(traj, gt).metrics
-                rows.append({"recording": f"{scenario}-seed{seed}-subj{subject}", "backbone": backbone, "sensors": sensors,
-                             "ate": float(m["ate"]), "seconds": time.perf_counter() - t0})
-                print(rows[-1], flush=True)
-    return rows
-
-
-def _report(models: dict, gait: dict, selection: dict, rows: list[dict], meta: dict) -> str:
+def _report(cal: dict) -> str:
+    models = {k: v for k, v in cal["models"].items() if k != CALIBRATION_NAME}
+    gait = cal["models"][CALIBRATION_NAME]
     lines = [
-        "# Learned-factor calibration and gait cues (simulated validation / test)",
+        "# Learned-factor calibration and gait cues (benchmark protocol, validation split)",
         "",
-        f"Generated by `{meta['command']}`. Data: {meta['data']}; validation recordings: {', '.join(meta['recordings'])}.",
-        "Network inputs use the estimated attitude (mario_fg.orient). NEES per measurement divided by its dimension 3",
+        "Generated by `python scripts/calibrate_learned.py` (per entry: the command and the validation recordings it was",
+        f"fitted on, in `weights/calibration.json`). Data: {cal['data']}. Test recordings are never used here.",
+        "Network inputs on the attitude the pipeline gives the model's own sensor set (`imu`: gyro + accelerometer; `orient`:",
+        "the magnetometer-aided smoother, for sets that read the magnetometer). NEES per measurement divided by its dimension 3",
         "(consistent: 1); coverage: fraction inside the 1/2/3-sigma chi-square(3) ellipsoids (consistent: 0.683 / 0.954 / 0.997).",
         "\"after\" uses the fitted NEES scale; the graph's variance scale also multiplies by the overlap factor",
         "max(1, tau x keyframe_hz), tau the integrated autocorrelation time of the whitened errors: `none` (tau = 0),",
         "`window` (autocorrelation summed over the lags within one input window) or `full` (up to "
         f"{MAX_LAG_S:g} s), chosen per backbone by graph ATE (below).",
         "",
-        "| model | factor | n | rmse x/y/z | NEES/d before | 1/2/3-sigma before | NEES scale | tau window / full (s) | overlap | var. scale @10 Hz | NEES/d after | 1/2/3-sigma after |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| model | attitude | factor | n | rmse x/y/z | NEES/d before | 1/2/3-sigma before | NEES scale | tau window / full (s) | overlap | var. scale @10 Hz | NEES/d after | 1/2/3-sigma after |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for name, r in models.items():
+    for name, r in sorted(models.items()):
         b, a = r["before"], r["after"]
         cov = lambda s: "/".join(f"{s[k]:.2f}" for k in ("1sigma", "2sigma", "3sigma"))  # noqa: E731
         lines.append(
-            f"| {name} | {r['kind']} | {r['measurements']} | {'/'.join(f'{x:.3f}' for x in r['rmse'])} | {b['nees_per_dim']:.2f} | {cov(b)} | "
+            f"| {name} | {r.get('attitude', '?')} | {r['kind']} | {r['measurements']} | {'/'.join(f'{x:.3f}' for x in r['rmse'])} | {b['nees_per_dim']:.2f} | {cov(b)} | "
             f"{r['nees_scale']:.2f} | {r['overlap_candidates_s']['window']:.2f} / {r['overlap_candidates_s']['full']:.2f} | {r['overlap']} | "
             f"{r['variance_scale_10hz']:.1f} | {a['nees_per_dim']:.2f} | {cov(a)} |"
         )
-    scenario, seed, subject = VAL_SELECTION_RECORDING
-    lines += ["", f"Overlap selection: graph-fused (`<backbone>-base`, base sensors) ATE (m) on a {meta['compare_seconds']:.0f} s "
-              f"`{scenario}` recording of validation subject {subject} (seed {seed}):", "",
-              "| backbone | none | window | full | chosen |", "|---|---|---|---|---|"]
-    for backbone, sel in selection.items():
-        lines.append(f"| {backbone} | " + " | ".join(f"{sel['ate'][k]:.2f}" for k in ("none", "window", "full")) + f" | {sel['chosen']} |")
+    lines += ["", "Overlap selection: mean graph-fused Base ATE (m; `<backbone>-base` network, base sensors, benchmark protocol start,",
+              "whole recordings) on validation recordings disjoint from the fit:", "",
+              "| backbone | recordings | none | window | full | chosen |", "|---|---|---|---|---|---|"]
+    for backbone, sel in sorted(cal["overlap_selection"].items()):
+        lines.append(f"| {backbone} | {', '.join(sel.get('recordings', []))} | " + " | ".join(f"{sel['ate'][k]:.2f}" for k in ("none", "window", "full")) + f" | {sel['chosen']} |")
     lines += [
         "",
         "## PoseNet gait cues (entry `posenet-gait`)",
@@ -234,58 +214,54 @@ def _report(models: dict, gait: dict, selection: dict, rows: list[dict], meta: d
         f"(x/y/z in H), tau {gait['correlation_s']:.2f} s, skill {gait['velocity_skill']:.3f} -> "
         f"{'used' if gait['velocity_cue'] else f'not used (skill < {MIN_SKILL})'}.",
     ]
-    if rows:
-        lines += ["", "## graph-fused ATE (m) on held-out simulated recordings", "",
-                  f"Test subjects, simulated by this script ({meta['compare_seconds']:.0f} s each); graph-fused = the `<backbone>-base` network's "
-                  "factors + IMU preintegration; pose = + gait cues; all = + secondary IMU, barometer, magnetometer factors + gait cues.", "",
-                  "| recording | backbone | base | pose | all |", "|---|---|---|---|---|"]
-        keyed = {(r["recording"], r["backbone"], r["sensors"]): r["ate"] for r in rows}
-        for rec_name in dict.fromkeys(r["recording"] for r in rows):
-            for backbone in WINDOW:
-                lines.append(f"| {rec_name} | {backbone} | " + " | ".join(f"{keyed[(rec_name, backbone, s)]:.2f}" for s in ("base", "pose", "all")) + " |")
-        lines += ["", "| backbone | mean base | mean pose | mean all | all vs base |", "|---|---|---|---|---|"]
-        for backbone in WINDOW:
-            mean = {s: float(np.mean([r["ate"] for r in rows if r["backbone"] == backbone and r["sensors"] == s])) for s in ("base", "pose", "all")}
-            lines.append(f"| {backbone} | {mean['base']:.2f} | {mean['pose']:.2f} | {mean['all']:.2f} | {100 * (mean['all'] / mean['base'] - 1):+.0f}% |")
     return "\n".join(lines) + "\n"
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--recordings", type=int, default=2, help="validation recordings (every second one of the split)")
-    ap.add_argument("--compare", type=int, default=2, help="held-out recordings for the ATE comparison (0: none)")
-    ap.add_argument("--compare-seconds", type=float, default=60.0)
+    ap.add_argument("--recordings", type=int, default=2, help="validation recordings for the fit (every second one of the split)")
+    ap.add_argument("--select", type=int, default=2, help="validation recordings for the overlap selection (the others)")
+    ap.add_argument("--backbones", nargs="+", default=list(MEASUREMENT_KIND), choices=list(MEASUREMENT_KIND))
+    ap.add_argument("--no-gait", action="store_true", help="keep the existing gait-cue entry")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    files = split_files(benchmark_root(DATA), "val")[::2][: args.recordings]
-    recs = []
-    for f in files:
-        st = cached_streams(f, "orient", DATA.resolved_cache())
-        rec = load_recording(f)
-        recs.append((st, keyframe_samples(keyframe_times(rec, KEYFRAME_HZ), rec)))
-    names = [m for m in list_models() if model_arch(m)[0] in MEASUREMENT_KIND]
+    val = split_files(benchmark_root(DATA), "val")
+    files, select = val[::2][: args.recordings], val[1::2][: args.select]
+    command = ("python scripts/calibrate_learned.py " + " ".join(sys.argv[1:])).strip()
+    recs: dict[str, list[tuple]] = {}
+
+    def fit_recordings(source: str) -> list[tuple]:
+        if source not in recs:
+            recs[source] = []
+            for f in files:
+                rec = load_recording(f)
+                recs[source].append((cached_streams(f, source, DATA.resolved_cache()), keyframe_samples(keyframe_times(rec, KEYFRAME_HZ), rec)))
+        return recs[source]
+
+    names = [m for m in list_models() if model_arch(m)[0] in args.backbones]
     models = {}
     for name in names:
-        models[name] = calibrate_model(name, recs)
+        source = model_attitude(name)
+        models[name] = {**calibrate_model(name, fit_recordings(source)), "attitude": source, "command": command, "recordings": [f.name for f in files]}
         print(name, models[name]["before"], models[name]["after"], flush=True)
-    selection = choose_overlap(models, args.compare_seconds)
+    selection = choose_overlap(models, select)
+    for backbone, sel in selection.items():
+        sel["recordings"] = [f.name for f in select]
     for name, entry in models.items():
         chosen = selection[model_arch(name)[0]]["chosen"]
         entry["overlap"] = chosen
         entry["correlation_s"] = entry["overlap_candidates_s"][chosen]
         entry["variance_scale_10hz"] = Calibration(entry["nees_scale"], entry["correlation_s"]).variance_scale(KEYFRAME_HZ)
-    gait = calibrate_gait(recs)
-    print("gait", gait, flush=True)
-    command = "python scripts/calibrate_learned.py " + " ".join(sys.argv[1:])
-    data = (f"simulated benchmark sim_subjects={DATA.sim_subjects}, recordings_per_subject={DATA.sim_recordings_per_subject}, "
-            f"duration={DATA.sim_duration:g} s, benchmark seed={DATA.sim_seed}, split val, keyframes {KEYFRAME_HZ:g} Hz")
-    meta = {"command": command.strip(), "data": data, "recordings": [f.name for f in files], "seed": DATA.sim_seed,
-            "compare_seconds": args.compare_seconds}
-    entries = {**models, CALIBRATION_NAME: gait}
-    write_text_atomic(CALIBRATION_FILE, json.dumps({**meta, "models": entries}, indent=2) + "\n")
-    rows = compare(args.compare_seconds, args.compare) if args.compare else []
+    old = json.loads(CALIBRATION_FILE.read_text()) if CALIBRATION_FILE.exists() else {}
+    kept = {k: v for k, v in old.get("models", {}).items() if (k == CALIBRATION_NAME and args.no_gait) or (k != CALIBRATION_NAME and k not in models and k in list_models())}
+    if not args.no_gait:
+        kept[CALIBRATION_NAME] = {**calibrate_gait(fit_recordings("imu")), "attitude": "imu", "command": command, "recordings": [f.name for f in files]}
+        print("gait", kept[CALIBRATION_NAME], flush=True)
+    data = f"the benchmark protocol (mario_fg.sim.benchmark.PROTOCOL), split val, keyframes {KEYFRAME_HZ:g} Hz"
+    cal = {"data": data, "models": {**kept, **models}, "overlap_selection": {**old.get("overlap_selection", {}), **selection}}
+    write_text_atomic(CALIBRATION_FILE, json.dumps(cal, indent=2) + "\n")
     out = Path(__file__).resolve().parent.parent / "results" / "learned_calibration"
-    write_report(out, {**meta, "models": entries, "overlap_selection": selection, "compare": rows}, _report(models, gait, selection, rows, meta))
+    write_report(out, cal, _report(cal))
     print(f"wrote {CALIBRATION_FILE} and {out}.md", flush=True)
     return 0
 

@@ -53,10 +53,9 @@ from _common import provenance
 from mario_fg.atomic import write_text_atomic
 from mario_fg.cli import main
 from mario_fg.data.h5format import save_recording
-from mario_fg.data.recording import Recording
+from mario_fg.data.recording import Recording, stream_rows
 from mario_fg.data.tlio import export_tlio
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, write_tum
-from mario_fg.data.windows import stream_rows
 from mario_fg.sim import SimConfig, simulate_recording
 
 YEAR_NS = 365 * 24 * 3600 * 10**9

@@ -25,11 +25,9 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train_shipped import DATA
-
 from mario_fg.nets.losses import gait_warmup
 from mario_fg.nets.registry import load_model
+from mario_fg.train.config import SHIPPED_DATA as DATA
 from mario_fg.train.dataset import WindowDataset, load_split
 from mario_fg.train.metrics import predict, window_metrics
 

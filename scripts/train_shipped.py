@@ -22,21 +22,14 @@ import torch
 
 from mario_fg.atomic import write_text_atomic
 from mario_fg.nets.config import SENSOR_SETS, ModelConfig
-from mario_fg.nets.features import Augment
 from mario_fg.sim.benchmark import PROTOCOL
-from mario_fg.train.config import DataConfig, TrainConfig
+from mario_fg.train.config import SHIPPED_DATA, DataConfig, TrainConfig
 from mario_fg.train.dataset import load_split
 from mario_fg.train.loop import run_training
 
 REPO = Path(__file__).resolve().parent.parent
 WEIGHTS = REPO / "mario_fg" / "weights"
-DATA = DataConfig(root="protocol", train_orientation="gt", eval_orientation="imu", augment=Augment(yaw_range=0.0))
-"""The benchmark protocol (``mario_fg.sim.benchmark.PROTOCOL``: 30 / 6 / 10 subjects x 2 x 300 s);
-training inputs on the true attitude (as the paper), validation inputs on the primary-IMU-only
-attitude (``imu``: gyro + accelerometer complementary filter), so that no sensor set's validation
-sees ground truth or another sensor's attitude. Yaw augmentation off: inputs stay in the device's
-heading frame (x = forward); with TLIO's full +-pi yaw augmentation TLIO-base did not learn in this
-budget (validation error 0.90 m against a mean displacement of 0.93 m after 2 epochs)."""
+DATA = SHIPPED_DATA
 SEED = 0
 
 
@@ -56,12 +49,14 @@ class Budget(NamedTuple):
 BUDGET: dict[str, Budget] = {
     "posenet": Budget(4, 1920, 2, 1600, batch=32, lr=3e-3),
     "tlio": Budget(12, 6400, 2, 200),
-    "airio": Budget(10, 1600, 2, 1000),
-    "ronin": Budget(12, 3200, 2, 200),
-    "eqnio": Budget(12, 6400, 2, 200),
+    "airio": Budget(30, 1600, 3, 1000),
+    "ronin": Budget(40, 3200, 3, 200),
+    "eqnio": Budget(30, 6400, 3, 200),
 }
-"""Sized for this shared 2-core CPU (five agents, load 9-11; each job gets 5-15 % of a core): 1-3 min
-of wall time per epoch per job."""
+"""Per backbone, identical for all its sensor sets. TLIO and the PoseNet: sized for a shared 2-core CPU
+(five agents; each job got 5-15 % of a core), TLIO-base stopped by patience (best epoch 9 of 11). AirIO,
+RoNIN, EqNIO: raised so that validation, not the epoch cap, stops training (AirIO-base was still
+improving at its former cap of 10 epochs)."""
 TRAIN_EVAL_WINDOWS = 1000
 WARM_LR_SCALE = 0.3
 """Learning-rate factor of the fused models, which start from their trained Base: at Base's rate Adam's first

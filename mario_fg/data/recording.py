@@ -12,7 +12,7 @@ Conventions (see ``docs/conventions.md``):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -161,3 +161,12 @@ def require(condition: bool, source: str, stream: str, problem: str) -> None:
     """Raise an :class:`InputError` formatted as ``source: stream 'x': problem``."""
     if not condition:
         raise InputError(f"{source}: stream '{stream}': {problem}")
+
+
+SAMPLE_FIELDS = ("t", "gyro", "accel", "field", "pressure", "temperature", "p", "q", "v")
+"""Per-sample array fields of the streams and the ground truth."""
+
+
+def stream_rows(stream, rows):
+    """A copy of ``stream`` (any sampled stream or ground truth) with only its samples ``rows`` (a slice, mask or indices)."""
+    return replace(stream, **{f: getattr(stream, f)[rows] for f in SAMPLE_FIELDS if getattr(stream, f, None) is not None})

@@ -19,7 +19,7 @@ import warnings
 import numpy as np
 
 from mario_fg.data.quality import GYRO_TILT_RATIO_MAX, gyro_tilt_ratio, repair_spikes, warn_degraded
-from mario_fg.data.recording import BaroStream, GroundTruth, ImuStream, MagStream, Recording, require
+from mario_fg.data.recording import SAMPLE_FIELDS, BaroStream, GroundTruth, ImuStream, MagStream, Recording, require, stream_rows
 from mario_fg.errors import InputError
 
 GRAVITY = 9.81
@@ -203,6 +203,29 @@ def validate_ground_truth(gt: GroundTruth, source: str) -> None:
         require(bool(finite), source, stream, "joint positions or rotations contain NaN or Inf")
 
 
+AUX_MAX_NONFINITE_FRACTION = 0.05
+"""A second IMU, magnetometer or barometer with NaN/Inf in at most this fraction of its samples has
+those samples cut out (each a short gap, with a warning); with more, the stream is left out."""
+
+
+def cut_nonfinite(s, source: str, stream: str):
+    """``s`` without its samples that hold a NaN/Inf value, when they are at most
+    :data:`AUX_MAX_NONFINITE_FRACTION` of the stream (a warning says how many and where); else ``s``
+    unchanged (the stream's checks then refuse it, naming the array)."""
+    n = len(s.t)
+    bad = np.zeros(n, dtype=bool)
+    for name in SAMPLE_FIELDS[1:]:
+        x = getattr(s, name, None)
+        if x is not None and x.shape[:1] == (n,):
+            bad |= ~np.isfinite(x.reshape(n, -1)).all(axis=1)
+    if not bad.any() or bad.mean() > AUX_MAX_NONFINITE_FRACTION:
+        return s
+    first = float(s.t[np.argmax(bad)] - s.t[0])
+    warnings.warn(f"{source}: stream '{s.name or stream}': {int(bad.sum())} samples with NaN/Inf values cut out (first {first:.3f} s after "
+                  "the stream's start); the stream is used without them", stacklevel=3)
+    return stream_rows(s, ~bad)
+
+
 AUX_VALIDATORS = {
     "imu2": lambda s, source: validate_imu(s, source, "imu2"),
     "mag": validate_mag,
@@ -214,7 +237,8 @@ def validate_recording(rec: Recording, source: str = "recording", warn: bool = T
     """Validate every stream of ``rec``; modifies ``rec`` in place as follows.
 
     The primary IMU and the ground truth must pass (else :class:`InputError`, one line). A
-    second IMU, magnetometer or barometer that fails is removed from ``rec`` with a warning that
+    second IMU, magnetometer or barometer loses its few samples with NaN/Inf values
+    (:func:`cut_nonfinite`); one that then fails is removed from ``rec`` with a warning that
     gives the reason. Isolated samples beyond any sensor's range are repaired with a warning
     (:func:`mario_fg.data.quality.repair_spikes`; too many of them is an :class:`InputError`).
     The primary IMU may have no gap over ``MAX_IMU_GAP_S``. A recording that passes is then
@@ -226,6 +250,8 @@ def validate_recording(rec: Recording, source: str = "recording", warn: bool = T
         s = getattr(rec, role)
         if s is None:
             continue
+        s = cut_nonfinite(s, source, role)
+        setattr(rec, role, s)
         try:
             check(s, source)
         except InputError as exc:

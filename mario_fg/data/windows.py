@@ -14,7 +14,6 @@ samples of a window with HDF5 slicing.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import warnings
 from typing import Protocol
@@ -23,14 +22,13 @@ import numpy as np
 
 from mario_fg.data.h5format import open_recording, read_ground_truth, read_names, read_sensors, read_times
 from mario_fg.data.quality import warn_gaps, warn_imu2_clock, warn_saturation, warn_span, warn_stuck
-from mario_fg.data.recording import GroundTruth, Recording, require
+from mario_fg.data.recording import GroundTruth, Recording, require, stream_rows
 from mario_fg.data.validation import check_imu_gaps, check_imu_rate, check_times, validate_recording
 from mario_fg.errors import InputError
 
 MARGIN_S = 0.5
 PROBE_S = 60.0
 """Seconds of samples from the start that :class:`FileWindows` checks on opening."""
-_SAMPLE_FIELDS = ("t", "gyro", "accel", "field", "pressure", "temperature", "p", "q", "v")
 
 
 class RecordingWindows(Protocol):
@@ -52,11 +50,6 @@ def window_rows(times: dict[str, np.ndarray], t_a: float, t_b: float) -> dict[st
             hi = min(len(t), lo + 2)
         rows[role] = slice(lo, hi)
     return rows
-
-
-def stream_rows(stream, rows):
-    """A copy of ``stream`` (any sampled stream or ground truth) with only its samples ``rows`` (a slice, mask or indices)."""
-    return dataclasses.replace(stream, **{f: getattr(stream, f)[rows] for f in _SAMPLE_FIELDS if getattr(stream, f, None) is not None})
 
 
 class MemoryWindows:

@@ -29,6 +29,7 @@ uncalibrated fallbacks.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -39,7 +40,7 @@ from mario_fg.data.recording import LOWER_BODY_JOINTS, Recording
 from mario_fg.errors import InputError
 from mario_fg.geometry import heading
 from mario_fg.graph.builder import ClassicalGraph
-from mario_fg.graph.learned import calibration_entry, keyframe_samples
+from mario_fg.graph.learned import CALIBRATION_FILE, calibration_entry, keyframe_samples
 from mario_fg.nets.features import RATE_HZ, Streams, pose_targets, window
 from mario_fg.nets.models import PoseNet
 from mario_fg.nets.registry import list_models, load_model
@@ -71,9 +72,10 @@ class GaitConfig:
     velocity_cue: bool = True
 
     @classmethod
-    def calibrated(cls) -> GaitConfig:
-        """The ``posenet-gait`` entry of ``calibration.json`` (fallback defaults with a warning)."""
-        entry = calibration_entry(CALIBRATION_NAME) or {}
+    def calibrated(cls, path: Path = CALIBRATION_FILE) -> GaitConfig:
+        """The ``posenet-gait`` entry of the calibration file (default: the shipped ``calibration.json``;
+        fallback defaults with a warning)."""
+        entry = calibration_entry(CALIBRATION_NAME, path) or {}
         return cls(**{f.name: entry[f.name] for f in fields(cls) if f.name in entry})
 
 
@@ -181,10 +183,12 @@ def posenet_cues(st: Streams, config: GaitConfig) -> GaitCues:
     return gait_cues(pred.joint_pos, st.R, config, pred.contact, pred.foot_vel)
 
 
-def add_gait_factors(cg: ClassicalGraph, rec: Recording, st: Streams, config: GaitConfig | None = None) -> tuple[int, int]:
+def add_gait_factors(
+    cg: ClassicalGraph, rec: Recording, st: Streams, config: GaitConfig | None = None, calibration_file: Path = CALIBRATION_FILE
+) -> tuple[int, int]:
     """Add a zero-velocity or stance-kinematics velocity factor at every keyframe on the grid;
-    returns (zero-velocity, velocity) factor counts."""
-    config = GaitConfig.calibrated() if config is None else config
+    returns (zero-velocity, velocity) factor counts. Without ``config``, the calibrated one of ``calibration_file``."""
+    config = GaitConfig.calibrated(calibration_file) if config is None else config
     cues = posenet_cues(st, config)
     ends = keyframe_samples(cg.kf_t, rec)
     cov = np.square(config.sigma) * max(1.0, config.correlation_s * float(1.0 / np.median(np.diff(cg.kf_t))))

@@ -243,9 +243,16 @@ def add_measurements(cg: ClassicalGraph, meas: LearnedMeasurements, variance_sca
 
 
 def add_learned_factors(
-    cg: ClassicalGraph, rec: Recording, start: NavState, model_name: str, keyframe_hz: float, st: Streams | None = None
+    cg: ClassicalGraph,
+    rec: Recording,
+    start: NavState,
+    model_name: str,
+    keyframe_hz: float,
+    st: Streams | None = None,
+    calibration_file: Path = CALIBRATION_FILE,
 ) -> int:
-    """Add the calibrated learned factor of ``model_name`` at every usable keyframe; returns how many.
+    """Add the learned factor of ``model_name``, calibrated by its entry in ``calibration_file``
+    (default: the shipped ``calibration.json``), at every usable keyframe; returns how many.
 
     With the barometer in the graph (``cg.learned_vertical`` False) the measurements' vertical
     component is left to it (:func:`without_vertical`): the networks' vertical is biased (about
@@ -257,4 +264,4 @@ def add_learned_factors(
     meas = learned_measurements(st, ends, model_name, keyframe_hz)
     if not cg.learned_vertical and meas.pairs:
         meas.cov = without_vertical(meas.cov, measurement_up(meas, st, ends))
-    return add_measurements(cg, meas, load_calibration(model_name).variance_scale(keyframe_hz))
+    return add_measurements(cg, meas, load_calibration(model_name, calibration_file).variance_scale(keyframe_hz))

@@ -59,6 +59,16 @@ class DataConfig:
         return self.window or w, self.stride or s
 
 
+SHIPPED_DATA = DataConfig(root="protocol", train_orientation="gt", eval_orientation="imu", augment=Augment(yaw_range=0.0))
+"""The data of the shipped networks (``scripts/train_shipped.py``): the benchmark protocol
+(``mario_fg.sim.benchmark.PROTOCOL``: 30 / 6 / 10 subjects x 2 x 300 s); training inputs on the true
+attitude (as the paper), validation inputs on the primary-IMU-only attitude (``imu``: gyro +
+accelerometer complementary filter), so that no sensor set's validation sees ground truth or another
+sensor's attitude. Yaw augmentation off: inputs stay in the device's heading frame (x = forward); with
+TLIO's full +-pi yaw augmentation TLIO-base did not learn in this budget (validation error 0.90 m
+against a mean displacement of 0.93 m after 2 epochs)."""
+
+
 @dataclass
 class TrainConfig:
     """One training run. ``nll_from_epoch``: epochs of MSE warm-up before the Gaussian NLL

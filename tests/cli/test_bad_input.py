@@ -25,10 +25,9 @@ from synthetic import kinematic_recording, make_recording
 import mario_fg.data.trajectory as trajectory_module
 from mario_fg.cli import main
 from mario_fg.data.h5format import save_recording
-from mario_fg.data.recording import Recording
+from mario_fg.data.recording import Recording, stream_rows
 from mario_fg.data.tlio import export_tlio
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, read_tum, write_tum
-from mario_fg.data.windows import stream_rows
 
 ARIA_VRS = "aria/gen1_aea_recording/recording.vrs"
 
@@ -135,7 +134,7 @@ AUX_PROBLEMS = [
     (lambda r: setattr(r.mag, "field", 0 * r.mag.field), "mag", "every field sample is zero"),
     (lambda r: r.mag.t.__setitem__(12, r.mag.t[11]), "mag", "stream 'mag0': timestamps not strictly increasing at sample 12 (1 non-increasing steps)"),
     (lambda r: r.baro.pressure.__setitem__(slice(40, 60), np.nan), "baro", "stream 'baro0': 'pressure' has 20 non-finite samples, first at sample 40"),
-    (lambda r: r.imu2.gyro.__setitem__((slice(7, 9), 1), np.inf), "imu2", "'gyro' has 2 non-finite samples, first at sample 7"),
+    (lambda r: r.imu2.gyro.__setitem__((slice(7, 407), 1), np.inf), "imu2", "'gyro' has 400 non-finite samples, first at sample 7"),
     (lambda r: setattr(r.mag, "noise_std", 0.0), "mag", "noise_std must be a finite positive number, got 0"),
 ]
 
@@ -161,6 +160,19 @@ def test_a_bad_auxiliary_stream_is_left_out_with_the_reason(tmp_path, capsys, re
     assert len(left_out) == 1 and message in left_out[0], err
     assert "in g?" not in left_out[0] or "accel| 1 m/s^2" in left_out[0]  # a dead sensor is not blamed on units
     assert role not in json.loads(out)["streams"] and "imu" in json.loads(out)["streams"]
+
+
+def test_a_few_nonfinite_auxiliary_samples_are_cut_out_not_the_stream(tmp_path, capsys, recording):
+    """Two Inf gyro samples in the second IMU: those samples go (one warning saying so), the stream stays."""
+    rec = copy.deepcopy(recording)
+    rec.imu2.gyro = rec.imu2.gyro.copy()
+    rec.imu2.gyro[[7, 900], 1] = np.inf
+    code, out, err = _run(capsys, "info", _save(tmp_path, rec), "--json")
+    assert code == 0, err
+    cut = [w for w in _warnings(err) if "2 samples with NaN/Inf values cut out" in w]
+    assert len(cut) == 1 and f"stream '{rec.imu2.name}'" in cut[0], err
+    assert not [w for w in _warnings(err) if "left out" in w], err
+    assert "imu2" in json.loads(out)["streams"]
 
 
 def test_non_monotonic_and_duplicate_timestamps(tmp_path, capsys, recording):

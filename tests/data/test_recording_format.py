@@ -121,7 +121,7 @@ def test_every_validation_error_is_one_line(tmp_path, recording, edit, message):
     [
         (lambda f: _replace(f, "imu2/accel", f["imu2/accel"][()][:-5]), "imu2", "stream 'imu2': 'accel' has 3195 rows, 't_ns' has 3200"),
         (lambda f: _replace(f, "imu2/accel", 0 * f["imu2/accel"][()]), "imu2", "every accel sample is zero (a dead accelerometer)"),
-        (lambda f: f["imu2/gyro"].__setitem__((7, 1), np.nan), "imu2", "'gyro' has 1 non-finite samples, first at sample 7"),
+        (lambda f: f["imu2/gyro"].__setitem__((slice(7, 407), 1), np.nan), "imu2", "'gyro' has 400 non-finite samples, first at sample 7"),
         (lambda f: _replace(f, "mag/field", f["mag/field"][()] * 1e-6), "mag", "(in Tesla? multiply by 1e6)"),
         (lambda f: _replace(f, "mag/field", f["mag/field"][()] * 1e-2), "mag", "(in Gauss? multiply by 100)"),
         (lambda f: _replace(f, "mag/t_ns", f["mag/t_ns"][()].astype(float)), "mag", "'t_ns' must be integer"),
@@ -139,6 +139,27 @@ def test_bad_auxiliary_streams_are_left_out_with_a_warning(tmp_path, recording, 
     assert len(texts) == 1 and message in texts[0] and texts[0].startswith(path), [str(w.message) for w in record]
     assert getattr(rec, role) is None and rec.imu is not None
     assert set(rec.streams()) == {"imu", "imu2", "mag", "baro"} - {role}
+
+
+@pytest.mark.parametrize(("role", "array"), [("imu2", "gyro"), ("mag", "field"), ("baro", "pressure")])
+def test_a_few_nonfinite_auxiliary_samples_are_cut_out(tmp_path, recording, role, array):
+    """NaN/Inf in a few (at most 5 %) of an auxiliary stream's samples: those samples go, the stream stays (with a warning)."""
+    n = len(getattr(recording, role).t)
+    rows = [3, n // 2, n // 2 + 1][: int(0.05 * n)]
+
+    def edit(f):
+        x = f[f"{role}/{array}"][()].astype(float)
+        x[rows[0]] = np.inf
+        x[rows[1:]] = np.nan
+        _replace(f, f"{role}/{array}", x)
+
+    path = _edit(tmp_path, recording, edit)
+    with pytest.warns(UserWarning, match=f"': {len(rows)} samples with NaN/Inf values cut out"):
+        rec = load_recording(path)
+    kept = getattr(rec, role)
+    assert kept is not None and len(kept.t) == n - len(rows)
+    assert np.isfinite(getattr(kept, array)).all()
+    np.testing.assert_allclose(kept.t, np.delete(getattr(recording, role).t, rows), atol=1e-6)
 
 
 def test_ground_truth_false_never_opens_the_group(tmp_path, recording, monkeypatch):

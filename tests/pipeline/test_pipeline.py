@@ -102,6 +102,7 @@ def test_sensor_start_is_level_with_honest_sigmas(rec):
         (EstimatorSpec("classical", "all", keyframe_hz=float("nan")), "keyframe rate"),
         (EstimatorSpec("classical", "all", lag_s=-1.0), "fixed-lag window"),
         (EstimatorSpec("kalman", "all"), "unknown method"),
+        (EstimatorSpec("graph-fused", "all", calibration="/nonexistent/calibration.json"), "calibration file"),
     ],
 )
 def test_spec_check_names_the_problem(spec, match):
@@ -135,3 +136,20 @@ def test_fixed_lag_from_disk_equals_in_memory_and_reads_no_truth(rec, tmp_path, 
     np.testing.assert_allclose(from_disk.p, in_memory.p, atol=1e-6)  # times round-trip the file as int64 ns
     with pytest.raises(InputError, match="window by window"):
         estimate_windows(FileWindows(path, ground_truth=False), EstimatorSpec("graph-fused", "all"))
+
+
+def test_calibration_file_sets_the_learned_factor_noise(rec, tmp_path):
+    """A calibration file with a 10^4 larger variance for tlio-base loosens the learned factors:
+    the graph-fused Base trajectory moves towards IMU-only dead reckoning; the shipped file is the default."""
+    import json
+
+    from mario_fg.graph.learned import CALIBRATION_FILE
+
+    loose = tmp_path / "calibration.json"
+    loose.write_text(json.dumps({"models": {"tlio-base": {"nees_scale": 1e4, "correlation_s": 0.0}}}))
+    spec = EstimatorSpec("graph-fused", "base", init_from_truth=True)
+    shipped = estimate(rec, spec).trajectory.p
+    explicit = estimate(rec, replace(spec, calibration=str(CALIBRATION_FILE))).trajectory.p
+    moved = estimate(rec, replace(spec, calibration=str(loose))).trajectory.p
+    np.testing.assert_array_equal(explicit, shipped)
+    assert np.max(np.linalg.norm(moved - shipped, axis=1)) > 0.05
