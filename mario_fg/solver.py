@@ -23,11 +23,21 @@ LAMBDA_MIN = 1e-12
 LAMBDA_MAX = 1e8
 
 
-def solve_linear(lin: gtsam.GaussianFactorGraph, ordering: gtsam.Ordering) -> gtsam.VectorValues:
-    """The least-squares solution of ``lin`` (Cholesky; QR when Cholesky fails)."""
+def solve_linear(lin: gtsam.GaussianFactorGraph, ordering: gtsam.Ordering, state: dict | None = None) -> gtsam.VectorValues:
+    """The least-squares solution of ``lin`` (Cholesky; QR when Cholesky fails).
+
+    ``state``, shared by the solves of one LM run: after a Cholesky failure (``state["qr"]``)
+    the later solves go to QR directly. The failures come from the graph's conditioning, which
+    the iterates barely change (on a 300-s learned graph every solve after the first failed,
+    near the same variable), so each further attempt was a wasted factorisation.
+    """
+    if state is not None and state.get("qr"):
+        return lin.optimize(ordering, gtsam.EliminateQR)
     try:
         return lin.optimize(ordering)
     except RuntimeError:
+        if state is not None:
+            state["qr"] = True
         return lin.optimize(ordering, gtsam.EliminateQR)
 
 
@@ -127,7 +137,8 @@ def levenberg_marquardt(
     Stops when the linearised model predicts a decrease below ``rel_tol`` of the error, when
     an accepted step lowers the error by less than that, when lambda exceeds ``LAMBDA_MAX``,
     or after ``max_iterations`` linearisations. ``stats``, if given, receives ``iterations``
-    (linearisations) and ``stop`` (``tolerance``, ``lambda`` or ``max_iterations``).
+    (linearisations), ``stop`` (``tolerance``, ``lambda`` or ``max_iterations``) and ``qr``
+    (whether Cholesky failed and the solves went to QR, :func:`solve_linear`).
     ``batched``: factors of ``graph`` (by index) to evaluate in vectorised batches instead of
     one by one (``factors.batched``); the elimination ordering still comes from the whole graph.
     """
@@ -138,13 +149,15 @@ def levenberg_marquardt(
     lam, nu = LAMBDA_INITIAL, 2.0
     zero = values.zeroVectors()
     damping = Damping(values)
-    stats.update(iterations=0, stop="max_iterations")
+    linear: dict = {}
+    stats.update(iterations=0, stop="max_iterations", qr=False)
     for it in range(max_iterations):
         stats["iterations"] = it + 1
         lin = problem.linearize(values)
         model_err = lin.error(zero)
         while True:
-            delta = solve_linear(damping.damped(lin, lam), ordering)
+            delta = solve_linear(damping.damped(lin, lam), ordering, linear)
+            stats["qr"] = bool(linear.get("qr"))
             predicted = model_err - lin.error(delta)
             tol = rel_tol * max(err, 1e-12)
             if predicted <= tol:

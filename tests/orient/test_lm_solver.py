@@ -113,3 +113,27 @@ def test_batched_factors_give_the_per_factor_iterates(seed):
     assert ours.equals(ref, 1e-9)
     assert stats_a == stats_b
     assert graph.error(ours) < 1e-2 * graph.error(values)
+
+
+def test_after_a_cholesky_failure_the_solves_of_one_run_go_to_qr():
+    singular = gtsam.GaussianFactorGraph()
+    singular.add(0, np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([1.0, 0.0]), gtsam.noiseModel.Unit.Create(2))
+    singular.add(1, np.eye(2), np.array([2.0, -1.0]), gtsam.noiseModel.Unit.Create(2))
+    ordering = gtsam.Ordering()
+    ordering.push_back(0)
+    ordering.push_back(1)
+    with pytest.raises(RuntimeError):
+        singular.optimize(ordering)
+    state: dict = {}
+    solver.solve_linear(singular, ordering, state)
+    assert state["qr"]
+    graph, values = _problem()
+    lin = graph.linearize(values)
+    order = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
+    qr, chol = solver.solve_linear(lin, order, state), solver.solve_linear(lin, order)
+    assert qr.equals(lin.optimize(order, gtsam.EliminateQR), 0.0)
+    for key in values.keys():
+        np.testing.assert_allclose(qr.at(key), chol.at(key), rtol=0.0, atol=1e-9)
+    stats: dict = {}
+    solver.levenberg_marquardt(graph, values, 30, 1e-9, stats)
+    assert stats["qr"] is False
