@@ -332,8 +332,11 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
             attitude = streams.R if source == "orient" else None  # the AHRS priors' attitude, when it is this one
     with stage("graph"):
         cg = build_graph(rec, start, config, attitude)
+    kf_attitude = None
     if streams is not None:
-        from mario_fg.graph.learned import add_learned_factors
+        from mario_fg.graph.learned import add_learned_factors, keyframe_samples
+
+        kf_attitude = streams.R[np.clip(keyframe_samples(cg.kf_t, rec), 0, len(streams.R) - 1)]  # the chained guess's attitude
 
         with stage("learned"):
             add_learned_factors(cg, rec, start, _shipped(spec.network_name(), spec), spec.keyframe_hz, streams, _calibration_file(spec))
@@ -343,7 +346,7 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
             with stage("gait"):
                 add_gait_factors(cg, rec, streams, calibration_file=_calibration_file(spec))
     with stage("solve"):
-        solution = solve_graph(rec, cg, start, config, progress, spec.covariances)
+        solution = solve_graph(rec, cg, start, config, progress, spec.covariances, kf_attitude)
     traj = solution.trajectory
     if spec.imu_rate:
         with stage("imu_rate"):

@@ -56,6 +56,10 @@ class GraphConfig:
     TLIO +all 90 s: 24.8 -> 2.9 deg, 8.7 -> 4.6 m). It had been on because psi0, the hard iron
     and the gyro bias traded against each other when the solves stopped early.
 
+    ``initial_guess``: where a learned graph's solve starts, ``chunks`` (chunk-wise solves of
+    ``chunk_s``, ``graph.smoother``) or ``chained`` (the network's trajectory chained at the
+    attitude estimate, ``graph.chained``; the classical graph always starts from chunks).
+
     ``learned_vertical_with_baro``: keep the learned factors' vertical component when the
     barometer is in the graph (off: the barometer governs the vertical, ``graph.learned``).
 
@@ -155,6 +159,7 @@ class GraphConfig:
     attitude_prior_sigma_deg: float = 3.0
     attitude_prior_every_s: float = 1.0
     chunk_s: float = 5.0
+    initial_guess: str = "chunks"
     max_iterations: int = 300
     rel_tol: float = 1e-3
 

@@ -5,6 +5,9 @@ optimum (from pure dead reckoning the batch solve converged to wrong minima). In
 chunk by chunk (``chunk_s``): each chunk is predicted by IMU preintegration from the end of
 the previous one, then solved with the previous chunk's end state held by tight priors.
 The final Levenberg-Marquardt pass over all factors (``mario_fg.solver``) starts from these values.
+A learned graph given the attitude estimate can start instead from the network's trajectory
+chained at that attitude (``GraphConfig.initial_guess`` = ``chained``, ``graph.chained``): one
+sparse linear solve instead of the chunk solves.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from mario_fg.data.trajectory import Trajectory
 from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
 from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
+from mario_fg.graph.chained import chained_states, has_learned_rows
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.covariance import marginal_covariances
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
@@ -104,6 +108,29 @@ def initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsam
     return values
 
 
+def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray) -> gtsam.Values:
+    """Every state at the chained guess (``graph.chained``): poses at the keyframe attitudes
+    ``attitude`` (n,3,3) R_W_B, biases zero, the baro bias and psi0 / hard iron as in :func:`initial_values`."""
+    vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
+    p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
+    R = Rotation.from_matrix(attitude).as_matrix()
+    values = initial_values(rec, cg, start)
+    zero = gtsam.imuBias.ConstantBias()
+    for k in range(len(cg.kf_t)):
+        if k:
+            values.insert(B(k), zero)
+            if cg.imu2 is not None:
+                values.insert(C(k), zero)
+            if cg.has_baro:
+                values.insert(baro_bias_key(k), values.atDouble(baro_bias_key(0)))
+            values.insert(X(k), gtsam.Pose3(gtsam.Rot3(R[k]), p[k]))
+            values.insert(V(k), v[k])
+        else:
+            values.update(X(0), gtsam.Pose3(gtsam.Rot3(R[0]), p[0]))
+            values.update(V(0), v[0])
+    return values
+
+
 def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: bool = False, covariances: bool = False) -> GraphSolution:
     """Classical batch estimate of ``rec`` (keyframe trajectory), starting from :func:`initial_state`."""
     config = config or GraphConfig()
@@ -112,10 +139,44 @@ def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: boo
 
 
 def solve_graph(
-    rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, progress: bool = False, covariances: bool = False
+    rec: Recording,
+    cg: ClassicalGraph,
+    start: NavState,
+    config: GraphConfig,
+    progress: bool = False,
+    covariances: bool = False,
+    attitude: np.ndarray | None = None,
 ) -> GraphSolution:
-    """Chunk-wise initialisation and the global solve of an assembled graph ``cg``; marginal
-    covariances of the keyframe poses and velocities with ``covariances``.
+    """Initialisation and the global solve of an assembled graph ``cg``; marginal covariances of
+    the keyframe poses and velocities with ``covariances``.
+
+    The values start from the chained guess (:func:`chained_values`) when ``config.initial_guess``
+    is ``chained``, the keyframe attitudes ``attitude`` (n,3,3) R_W_B of the attitude estimate are
+    given and the graph has learned factors; else chunk by chunk (:func:`chunked_values`).
+    """
+    chained = config.initial_guess == "chained" and attitude is not None and has_learned_rows(cg)
+    if chained:
+        values, chunk_iterations = chained_values(rec, cg, start, config, attitude), 0
+    else:
+        values, chunk_iterations = chunked_values(rec, cg, start, config, progress)
+    stats: dict = {}
+    result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches)
+    solution = _solution(cg, result)
+    solution.solver = {**stats, "chunk_iterations_max": chunk_iterations, "initial_guess": "chained" if chained else "chunks"}
+    if stats["stop"] == "max_iterations":
+        warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {config.rel_tol:g}", stacklevel=2)
+    if covariances:
+        n = len(cg.kf_t)
+        cov = marginal_covariances(cg.graph, result, [X(k) for k in range(n)] + [V(k) for k in range(n)])
+        solution.pose_cov = np.stack([cov[X(k)] for k in range(n)])
+        solution.velocity_cov = np.stack([cov[V(k)] for k in range(n)])
+    return solution
+
+
+def chunked_values(
+    rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, progress: bool = False
+) -> tuple[gtsam.Values, int]:
+    """Chunk-wise initial values of ``cg`` and the most LM iterations a chunk used.
 
     Factors may reach back beyond a chunk (e.g. 1 s learned displacements): poses before the
     chunk that they touch are held at their current values while the chunk is solved.
@@ -151,18 +212,7 @@ def solve_graph(
         )
         chunk_iterations = max(chunk_iterations, chunk_stats["iterations"])
         values.update(solved)
-    stats: dict = {}
-    result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches)
-    solution = _solution(cg, result)
-    solution.solver = {**stats, "chunk_iterations_max": chunk_iterations}
-    if stats["stop"] == "max_iterations":
-        warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {config.rel_tol:g}", stacklevel=2)
-    if covariances:
-        n = len(cg.kf_t)
-        cov = marginal_covariances(cg.graph, result, [X(k) for k in range(n)] + [V(k) for k in range(n)])
-        solution.pose_cov = np.stack([cov[X(k)] for k in range(n)])
-        solution.velocity_cov = np.stack([cov[V(k)] for k in range(n)])
-    return solution
+    return values, chunk_iterations
 
 
 def copy_keys(values: gtsam.Values, keys, rename: dict[int, int] | None = None) -> gtsam.Values:

@@ -1,0 +1,117 @@
+"""The learned graph's initial guess: the network's trajectory chained at a fixed attitude.
+
+With the keyframe attitudes R_k (R_W_B) held at the attitude estimate's, every learned factor
+of the graph (the ``factors.batched`` rows of the displacement, body-velocity and
+heading-velocity families: TLIO / EqNIO displacements, AirIO / RoNIN velocities, gait cues) is
+linear in the keyframe positions p_k (m, W) and velocities v_k (m/s, W):
+
+    W (R_z(theta_i)^T (p_j - p_i) - d_hat),   W (R_j^T v_j - v_hat),   W (R_z(theta_j)^T v_j - v_hat),
+
+and so is the translational part of each primary-IMU preintegration at zero bias
+(g = (0, 0, -9.81) m/s^2, dV_k and dP_k in the frame of keyframe k):
+
+    v_k+1 = v_k + g dt + R_k dV_k,   p_k+1 = p_k + v_k dt + g dt^2 / 2 + R_k dP_k.
+
+:func:`chained_states` solves these in one sparse weighted least-squares problem, with the
+start state as a prior and, with a barometer, the baro altitude changes as vertical positions:
+the network's displacements (or integrated velocities) chained, tied together by the IMU.
+The IMU rows get the noise of an acceleration error ``accel_sigma`` (bias and tilt: 1 deg of
+tilt is 0.17 m/s^2), so the network governs the trajectory beyond a few keyframes.
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
+
+from factors._math import rot_z
+from factors.heading import heading
+from mario_fg.estimate.strapdown import NavState
+from mario_fg.graph.builder import GRAVITY, ClassicalGraph
+
+LEARNED_FAMILIES = ("displacement", "body_velocity", "heading_velocity")
+ACCEL_SIGMA = 0.3
+"""m/s^2: error of the zero-bias IMU acceleration at the estimated attitude (bias, tilt, noise)."""
+
+
+class _Rows:
+    """Whitened linear rows A x = b over x = [p_0..p_n-1, v_0..v_n-1] (3 each), as sparse triplets."""
+
+    def __init__(self, n: int) -> None:
+        self.n, self.rows, self.cols, self.vals, self.b = n, [], [], [], []
+        self.m = 0
+
+    def add(self, blocks: list[tuple[str, np.ndarray, np.ndarray]], rhs: np.ndarray) -> None:
+        """Rows K x 3: sum over blocks (state 'p' or 'v', keyframes (K,), coefficients (K,3,3)) = rhs (K,3)."""
+        K = len(rhs)
+        r = self.m + np.arange(3 * K).reshape(K, 3)
+        for state, k, C in blocks:
+            c = (0 if state == "p" else 3 * self.n) + 3 * np.asarray(k)[:, None] + np.arange(3)
+            self.rows.append(np.repeat(r, 3, axis=1).ravel())
+            self.cols.append(np.tile(c, (1, 3)).ravel())
+            self.vals.append(np.asarray(C, dtype=np.float64).ravel())
+        self.b.append(np.asarray(rhs, dtype=np.float64).ravel())
+        self.m += 3 * K
+
+    def solve(self) -> np.ndarray:
+        A = sp.csr_matrix((np.concatenate(self.vals), (np.concatenate(self.rows), np.concatenate(self.cols))), shape=(self.m, 6 * self.n))
+        b = np.concatenate(self.b)
+        return spsolve((A.T @ A).tocsc(), A.T @ b)
+
+
+def _index(keys: np.ndarray) -> np.ndarray:
+    return np.array([gtsam.Symbol(int(k)).index() for k in keys], dtype=int)
+
+
+def has_learned_rows(cg: ClassicalGraph) -> bool:
+    """Whether the graph holds factors :func:`chained_states` chains (learned displacements or velocities)."""
+    return any(len(cg.batches.rows(f)[0]) for f in LEARNED_FAMILIES)
+
+
+def chained_states(
+    cg: ClassicalGraph, attitude: np.ndarray, start: NavState, pos_sigma: float, vel_sigma: float, baro_sigma: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Keyframe positions (n,3) m and velocities (n,3) m/s in W at the keyframe attitudes ``attitude``
+    (n,3,3) R_W_B; the start state is held with sigmas ``pos_sigma`` (m) and ``vel_sigma`` (m/s),
+    the baro altitude changes (when the graph has the barometer) with ``baro_sigma`` (m)."""
+    n = len(cg.kf_t)
+    rows = _Rows(n)
+    eye = np.broadcast_to(np.eye(3), (1, 3, 3))
+    rows.add([("p", [0], eye / pos_sigma)], start.p[None] / pos_sigma)
+    rows.add([("v", [0], eye / vel_sigma)], start.v[None] / vel_sigma)
+    k = np.arange(n - 1)
+    dt = np.array([p.deltaTij() for p in cg.imu1.pims])
+    dV = np.einsum("kij,kj->ki", attitude[:-1], np.array([p.deltaVij() for p in cg.imu1.pims]))
+    dP = np.einsum("kij,kj->ki", attitude[:-1], np.array([p.deltaPij() for p in cg.imu1.pims]))
+    g = np.array([0.0, 0.0, -GRAVITY])
+    unit = np.broadcast_to(np.eye(3), (n - 1, 3, 3))
+    wv = (1.0 / (ACCEL_SIGMA * dt))[:, None, None]
+    rows.add([("v", k + 1, unit * wv), ("v", k, -unit * wv)], (g * dt[:, None] + dV) * wv[:, :, 0])
+    wp = (1.0 / (0.5 * ACCEL_SIGMA * dt**2))[:, None, None]
+    rows.add(
+        [("p", k + 1, unit * wp), ("p", k, -unit * wp), ("v", k, -unit * dt[:, None, None] * wp)],
+        (0.5 * g * dt[:, None] ** 2 + dP) * wp[:, :, 0],
+    )
+    for family in LEARNED_FAMILIES:
+        keys, z, W = cg.batches.rows(family)
+        if not len(keys):
+            continue
+        if family == "displacement":
+            i, j = _index(keys[:, 0]), _index(keys[:, 1])
+            C = W @ np.swapaxes(rot_z(heading(attitude[i])), 1, 2)
+            rows.add([("p", j, C), ("p", i, -C)], np.einsum("kij,kj->ki", W, z))
+            continue
+        j = _index(keys[:, 0])
+        R = attitude[j] if family == "body_velocity" else rot_z(heading(attitude[j]))
+        rows.add([("v", j, W @ np.swapaxes(R, 1, 2))], np.einsum("kij,kj->ki", W, z))
+    if cg.has_baro and cg.baro_altitude is not None:
+        # vertical rows only: the x and y coefficients are zero
+        C = np.zeros((n, 3, 3))
+        C[:, 2, 2] = 1.0 / baro_sigma
+        rhs = np.zeros((n, 3))
+        rhs[:, 2] = (start.p[2] + cg.baro_altitude - cg.baro_altitude[0]) / baro_sigma
+        rows.add([("p", np.arange(n), C)], rhs)
+    x = rows.solve()
+    return x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
