@@ -5,7 +5,9 @@ Each subcommand module exposes ``register(subparsers)`` that adds its parser and
 Bad input raises :class:`mario_fg.errors.InputError`, printed here as one line (exit 2); so
 are bad input/output paths (:mod:`mario_fg.commands.options`), checked before the command runs.
 Ctrl-C (also while the modules load) exits 130 and SIGTERM/SIGHUP 128 + the signal, both with
-one line and after the temporary outputs are removed (``mario_fg.atomic``).
+one line and after the temporary outputs are removed (``mario_fg.atomic``); a Ctrl-C while this
+module loads is caught by the console script's entry (:mod:`mario_fg.__main__`). Before ``main``
+installs the handlers this module imports only the standard library and ``mario_fg.errors``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ import signal
 import sys
 import warnings
 
-from mario_fg.commands.options import check_declared_paths
 from mario_fg.errors import InputError
 
 SUBCOMMAND_MODULES: tuple[str, ...] = (
@@ -110,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
             return int(exc.code or 0)
         prog = f"mario-fg {args.command}"
         _one_line_warnings(args.command)
+        from mario_fg.commands.options import check_declared_paths
+
         check_declared_paths(args)
         return int(args.func(args) or 0)
     except InputError as exc:

@@ -29,3 +29,11 @@ def test_subcommand_loads_no_torch(recording_file, argv):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120).stdout.split()
     assert out[-2:] == ["NO-TORCH", "0"], out
+
+
+def test_the_cli_module_loads_only_the_standard_library_before_its_signal_handlers():
+    """Importing ``mario_fg.cli`` (what runs before ``main`` installs the Ctrl-C / SIGTERM handlers)
+    loads no other project module than ``mario_fg.errors``, and no numpy."""
+    code = "import sys\nimport mario_fg.cli\nprint(sorted(m for m in sys.modules if m.startswith(('mario_fg', 'numpy'))))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout.strip()
+    assert out == "['mario_fg', 'mario_fg.cli', 'mario_fg.errors']", out
