@@ -214,12 +214,12 @@ class FactorBatches:
         return self._record("mag_heading", graph, factor, (key,), np.array(m_B, float).reshape(3), None, robust, robust_k, sqrt_info)
 
     def rows(self, family: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A family's recorded rows: keys (K, n_keys) uint64, measurements (K, dim) and square-root
-        information (K, dim, dim), in the order they were added (kernels left out)."""
+        """A family's recorded rows: keys (K, n_keys) uint64, measurements (K, m), m their size (3
+        for vectors and magnetometer fields, 1 for scalars), and square-root information (K, dim,
+        dim) of the residual's dimension, in the order they were added (kernels left out)."""
         fam = self._families[family]
-        k = len(fam.kinds)
-        keys = np.array(fam.keys, dtype=np.uint64).reshape(-1, k)
-        meas = np.array(fam.meas, dtype=np.float64).reshape(-1, fam.dim)
+        keys = np.array(fam.keys, dtype=np.uint64).reshape(-1, len(fam.kinds))
+        meas = np.array(fam.meas, dtype=np.float64).reshape(len(keys), -1) if fam.meas else np.zeros((0, fam.dim))
         return keys, meas, np.array(fam.sqrt_info, dtype=np.float64).reshape(-1, fam.dim, fam.dim)
 
     @property

@@ -15,8 +15,12 @@ and so is the translational part of each primary-IMU preintegration at zero bias
 :func:`chained_states` solves these in one sparse weighted least-squares problem, with the
 start state as a prior and, with a barometer, the baro altitude changes as vertical positions:
 the network's displacements (or integrated velocities) chained, tied together by the IMU.
-The IMU rows get the noise of an acceleration error ``accel_sigma`` (bias and tilt: 1 deg of
+The IMU rows get the noise of an acceleration error ``ACCEL_SIGMA`` (bias and tilt: 1 deg of
 tilt is 0.17 m/s^2), so the network governs the trajectory beyond a few keyframes.
+
+With the magnetometer, :func:`mag_globals` fits the azimuth of magnetic north psi0 and the hard
+iron to the graph's field-heading rows at the same attitudes (Gauss-Newton on 4 unknowns): from
+psi0 of the first sample and no hard iron the global solve spent its iterations on them.
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from scipy.sparse.linalg import spsolve
 
 from factors._math import rot_z
 from factors.heading import heading
+from factors.mag_field import mag_field_residual
+from factors.noise import DEFAULT_ROBUST_K
 from mario_fg.estimate.strapdown import NavState
 from mario_fg.graph.builder import GRAVITY, ClassicalGraph
 
@@ -115,3 +121,29 @@ def chained_states(
         rows.add([("p", np.arange(n), C)], rhs)
     x = rows.solve()
     return x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
+
+
+def mag_globals(
+    cg: ClassicalGraph, attitude: np.ndarray, R_B_S: np.ndarray, hard_iron_sigma: float, iterations: int = 6
+) -> tuple[float, np.ndarray] | None:
+    """psi0 (rad) and the hard iron (3,) uT that fit the graph's magnetometer field-heading rows at
+    the keyframe attitudes ``attitude`` (n,3,3) R_W_B, Cauchy-weighted, with the hard iron's prior
+    (zero, ``hard_iron_sigma`` uT); None without such rows."""
+    keys, m_S, W = cg.batches.rows("mag_field_heading")
+    if not len(keys):
+        return None
+    R = attitude[_index(keys[:, 0])]
+    w_info = W[:, 0, 0] ** 2
+    h = np.zeros(3)
+    r0 = mag_field_residual(R, 0.0, m_S, h, R_B_S)[0][:, 0]
+    psi0 = float(np.arctan2(np.sin(r0).sum(), np.cos(r0).sum()))
+    k2 = DEFAULT_ROBUST_K["cauchy"] ** 2
+    for _ in range(iterations):
+        r, _, H_psi, H_h = mag_field_residual(R, psi0, m_S, h, R_B_S)
+        J = np.concatenate([H_psi[:, 0], H_h[:, 0]], axis=1)
+        w = w_info * k2 / (k2 + w_info * r[:, 0] ** 2)
+        A = J.T @ (w[:, None] * J) + np.diag([0.0, *[1.0 / hard_iron_sigma**2] * 3])
+        b = -J.T @ (w * r[:, 0]) - np.r_[0.0, h / hard_iron_sigma**2]
+        step = np.linalg.solve(A, b)
+        psi0, h = psi0 + float(step[0]), h + step[1:]
+    return psi0, h

@@ -26,7 +26,7 @@ from mario_fg.data.trajectory import Trajectory
 from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
 from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
-from mario_fg.graph.chained import chained_states, has_learned_rows
+from mario_fg.graph.chained import chained_states, has_learned_rows, mag_globals
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.covariance import marginal_covariances
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
@@ -110,11 +110,16 @@ def initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsam
 
 def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray) -> gtsam.Values:
     """Every state at the chained guess (``graph.chained``): poses at the keyframe attitudes
-    ``attitude`` (n,3,3) R_W_B, biases zero, the baro bias and psi0 / hard iron as in :func:`initial_values`."""
+    ``attitude`` (n,3,3) R_W_B, biases zero, the baro bias as in :func:`initial_values`, psi0 and
+    the hard iron fitted at those attitudes (``chained.mag_globals``)."""
     vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
     p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
     R = Rotation.from_matrix(attitude).as_matrix()
     values = initial_values(rec, cg, start)
+    fit = mag_globals(cg, R, rec.mag.T_B_S[:3, :3], config.hard_iron_sigma_ut) if cg.has_mag else None
+    if fit is not None:
+        values.update(PSI0_KEY, fit[0])
+        values.update(HARD_IRON_KEY, fit[1])
     zero = gtsam.imuBias.ConstantBias()
     for k in range(len(cg.kf_t)):
         if k:

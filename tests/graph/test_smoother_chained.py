@@ -15,7 +15,7 @@ from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.estimate.strapdown import initial_state
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.graph.builder import build_graph
-from mario_fg.graph.chained import chained_states, has_learned_rows
+from mario_fg.graph.chained import chained_states, has_learned_rows, mag_globals
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.smoother import solve_graph
 
@@ -68,3 +68,13 @@ def test_chained_guess_converges_to_the_chunked_optimum(walk):
     np.testing.assert_allclose(chained.trajectory.p, chunks.trajectory.p, atol=1e-4)
     # without an attitude the chained setting falls back to the chunks
     assert solve_graph(rec, cg, start, replace(tight, initial_guess="chained")).solver["initial_guess"] == "chunks"
+
+
+def test_mag_globals_find_north_and_no_hard_iron_at_the_true_attitude(walk):
+    rec, start, gt = walk
+    cg = build_graph(rec, start, GraphConfig(sensors=SENSOR_SETS["all"]))
+    R = rotation_from_wxyz(gt.q[np.searchsorted(gt.t, cg.kf_t)]).as_matrix()
+    psi0, hard_iron = mag_globals(cg, R, rec.mag.T_B_S[:3, :3], 20.0)
+    assert psi0 == pytest.approx(np.pi / 2, abs=np.radians(1.0))  # north at azimuth pi/2 (tests.synthetic)
+    assert np.linalg.norm(hard_iron) < 1.0
+    assert mag_globals(build_graph(rec, start, CONFIG), R, rec.mag.T_B_S[:3, :3], 20.0) is None
