@@ -1,6 +1,6 @@
 """Calibrate the learned factors and PoseNet gait cues on the benchmark protocol's validation split.
 
-    python scripts/calibrate_learned.py [--recordings 2] [--select 2] [--backbones tlio airio ronin eqnio] [--no-gait]
+    python scripts/calibrate_learned.py [--recordings 2] [--select 2] [--backbones tlio airio ronin eqnio] [--models ...] [--no-gait]
 
 Data: the shipped models' data (``mario_fg.train.config.SHIPPED_DATA``: the benchmark protocol,
 ``mario_fg.sim.benchmark.PROTOCOL``); validation subjects only (never the test split): every second
@@ -23,7 +23,7 @@ stillness threshold whose detections are at least ``MIN_PRECISION`` truly still 
 ``STILL_SPEED`` over the window), the zero-velocity sigma (RMS true velocity where detected),
 per-axis gain and sigma of the stance-kinematics velocity (least squares, gain clipped to
 [0, 1.5]); the velocity cue is kept only with skill (1 - residual / truth variance) >= ``MIN_SKILL``.
-Entries of backbones not named in ``--backbones`` (and the gait entry with ``--no-gait``) are kept
+Entries of models not calibrated by this run (``--backbones``, ``--models``; the gait entry with ``--no-gait``) are kept
 from the existing file. Writes mario_fg/weights/calibration.json and results/learned_calibration.md
 (+ .json). Held-out comparisons of the calibrated graphs: ``mario-fg ablate``.
 """
@@ -222,6 +222,7 @@ def main() -> int:
     ap.add_argument("--recordings", type=int, default=2, help="validation recordings for the fit (every second one of the split)")
     ap.add_argument("--select", type=int, default=2, help="validation recordings for the overlap selection (the others)")
     ap.add_argument("--backbones", nargs="+", default=list(MEASUREMENT_KIND), choices=list(MEASUREMENT_KIND))
+    ap.add_argument("--models", nargs="*", default=[], help="only these shipped models (each backbone's base among them); default: all of --backbones")
     ap.add_argument("--no-gait", action="store_true", help="keep the existing gait-cue entry")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -238,7 +239,10 @@ def main() -> int:
                 recs[source].append((cached_streams(f, source, DATA.resolved_cache()), keyframe_samples(keyframe_times(rec, KEYFRAME_HZ), rec)))
         return recs[source]
 
-    names = [m for m in list_models() if model_arch(m)[0] in args.backbones]
+    names = [m for m in list_models() if model_arch(m)[0] in args.backbones and (not args.models or m in args.models)]
+    missing = sorted({f"{model_arch(m)[0]}-base" for m in names} - set(names))
+    if missing:
+        ap.error(f"--models must include {', '.join(missing)} (the overlap is chosen on each backbone's base model)")
     models = {}
     for name in names:
         source = model_attitude(name)
