@@ -1,85 +1,123 @@
-"""Fit the pedestrian model's step length L = a + b f and check its stillness detector -> results/pedestrian_calibration.{md,json}.
+"""Fit the pedestrian model's step length, stair tread and sigmas, and check its walking direction and stillness -> results/pedestrian_calibration.{md,json}.
 
-On simulated recordings whose seeds are never used for testing (default 501-504, one per
-scenario), every non-overlapping 1 s window of ``graph.pedestrian`` is compared with the true
+On the benchmark protocol's ``train`` split (never used for testing; ``--split val`` checks a
+fit on other people), every non-overlapping 1 s window of ``graph.pedestrian`` (primary IMU +
+barometer, as the classical ``+baro`` / ``+all`` graphs see it) is compared with the true
 horizontal displacement in the heading frame of its first keyframe.
 
-    python scripts/calibrate_pedestrian.py --seeds 501 502 503 504 --duration 120
+    python scripts/calibrate_pedestrian.py --split train
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 import numpy as np
 from _common import provenance
 
 from mario_fg.atomic import write_report
+from mario_fg.data.h5format import load_recording
 from mario_fg.geometry import heading, rot_z, rotation_from_wxyz
 from mario_fg.graph import pedestrian as P
 from mario_fg.graph.builder import keyframe_times
 from mario_fg.graph.config import CLASSICAL
-from mario_fg.sim import simulate_recording
-from mario_fg.sim.config import SimConfig
+from mario_fg.train.dataset import DataConfig, benchmark_root, split_files
 
-SCENARIOS = ("mixed", "walk", "office", "stairs")
+FIELDS = ("steps", "frequency", "still", "stairs", "direction", "forward_m")
 
 
-def windows(seed: int, scenario: str, duration: float) -> tuple[P.PedestrianWindows, np.ndarray]:
-    """The pedestrian windows of one simulated recording and their true displacements (K,3) in H_i (m)."""
-    rec = simulate_recording(SimConfig(duration=duration, seed=seed, scenario=scenario))
-    kf = keyframe_times(rec, CLASSICAL.keyframe_hz)
-    win = P.pedestrian_windows(rec.imu, kf, CLASSICAL)
+def windows(path, config) -> dict[str, np.ndarray]:
+    """The pedestrian windows of one recording, its cadence per window, and their true displacements ``d`` (K,3) in H_i (m)."""
+    rec = load_recording(path)
+    kf = keyframe_times(rec, config.keyframe_hz)
+    win = P.pedestrian_windows(rec.imu, kf, config, rec.baro)
     gt = rec.ground_truth
     i = np.array([a for a, _ in win.pairs])
     j = np.array([b for _, b in win.pairs])
     p = lambda t: np.column_stack([np.interp(t, gt.t, gt.p[:, k]) for k in range(3)])  # noqa: E731
     R_i = rotation_from_wxyz(gt.q[np.clip(np.searchsorted(gt.t, kf[i]), 0, len(gt.t) - 1)]).as_matrix()
-    return win, np.einsum("kji,kj->ki", rot_z(heading(R_i)), p(kf[j]) - p(kf[i]))
+    d = np.einsum("kji,kj->ki", rot_z(heading(R_i)), p(kf[j]) - p(kf[i]))
+    return {**{k: getattr(win, k) for k in FIELDS}, "cadence": np.full(len(i), win.cadence), "d": d, "rec": np.full(len(i), path.stem)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[501, 502, 503, 504])
-    parser.add_argument("--duration", type=float, default=120.0)
+    parser.add_argument("--split", default="train", choices=("train", "val"))
+    parser.add_argument("--limit", type=int, default=0, help="first N recordings of the split (0: all)")
     parser.add_argument("--out", default="results/pedestrian_calibration")
     a = parser.parse_args()
-    parts = [windows(s, SCENARIOS[k % len(SCENARIOS)], a.duration) for k, s in enumerate(a.seeds)]
-    N = np.concatenate([w.steps for w, _ in parts])
-    F = np.concatenate([w.frequency for w, _ in parts])
-    S = np.concatenate([w.still for w, _ in parts])
-    d = np.concatenate([t for _, t in parts])
+    root = benchmark_root(DataConfig(root="protocol"))
+    files = split_files(root, a.split)[: a.limit or None]
+    parts = [windows(f, CLASSICAL) for f in files]
+    W = {k: np.concatenate([w[k] for w in parts]) for k in parts[0]}
+    N, F, f0, d = W["steps"], W["frequency"], W["cadence"], W["d"]
     dist = np.linalg.norm(d[:, :2], axis=1)
-    coef = P.fit_step_length(N, F, dist)
     walk = N >= CLASSICAL.ped_min_steps
-    pred = N * np.clip(coef[0] + coef[1] * F, 0.0, CLASSICAL.ped_max_step_length_m)
-    rel = np.abs(dist[walk] - pred[walk]) / np.maximum(dist[walk], 0.1)
+    level, stair = walk & (W["stairs"] == 0.0), walk & (W["stairs"] >= 1.0)
+    coef = P.fit_step_length(N[level], F[level], f0[level], dist[level])
+    tread = float(dist[stair].sum() / N[stair].sum())
+    fitted = replace(CLASSICAL, ped_step_length=coef, ped_stair_tread_m=tread)
+    L = np.clip(P.step_length(F, 0.0, coef), 0.0, fitted.ped_max_step_length_m)
+    for c in np.unique(f0):
+        sel = f0 == c
+        L[sel] = np.clip(P.step_length(F[sel], float(c), coef), 0.0, fitted.ped_max_step_length_m)
+    L = (1.0 - W["stairs"]) * L + W["stairs"] * tread
+    pred = N * L
+    c, s = np.cos(W["direction"]), np.sin(W["direction"])
+    along, across = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+    big = walk & (dist > 0.5)
+    true_dir = np.arctan2(d[:, 1], d[:, 0])
+    dir_err = np.angle(np.exp(1j * (W["direction"] - true_dir)))[big]
+    per_rec = []
+    for r in np.unique(W["rec"][walk]):
+        sel = walk & (W["rec"] == r)
+        per_rec.append(pred[sel].sum() / max(dist[sel].sum(), 1e-6))
+    per_rec = np.array(per_rec)
+    S = W["still"]
     fig = {
-        "step_length_a_b": coef,
+        "step_length_L0_alpha_beta": coef,
+        "stair_tread_m": tread,
         "windows": int(len(N)),
         "walking_windows": int(walk.sum()),
-        "walking_distance_rel_error_median": float(np.median(rel)),
-        "walking_forward_error_rms_m": float(np.sqrt(np.mean((d[walk, 0] - pred[walk]) ** 2))),
-        "walking_lateral_rms_m": float(np.sqrt(np.mean(d[walk, 1] ** 2))),
-        "walking_mean_true_distance_m": float(dist[walk].mean()),
+        "level_walking_windows": int(level.sum()),
+        "stair_windows": int(stair.sum()),
+        "walking_distance_rel_error_median": float(np.median(np.abs(dist[walk] - pred[walk]) / np.maximum(dist[walk], 0.1))),
+        "per_recording_distance_ratio_mean_std_min_max": [float(per_rec.mean()), float(per_rec.std()), float(per_rec.min()), float(per_rec.max())],
+        "along_rel_rms": float(np.sqrt(np.mean(((along[big] - pred[big]) / dist[big]) ** 2))),
+        "across_rel_rms": float(np.sqrt(np.mean((across[big] / dist[big]) ** 2))),
+        "head_forward_across_rel_rms": float(np.sqrt(np.mean((d[big, 1] / dist[big]) ** 2))),
+        "direction_error_rms_deg": float(np.degrees(np.sqrt(np.mean(dir_err**2)))),
+        "head_forward_direction_error_rms_deg": float(np.degrees(np.sqrt(np.mean(np.angle(np.exp(1j * true_dir[big])) ** 2)))),
+        "distance_weighted_cos_direction_error": float(np.sum(dist[big] * np.cos(dir_err)) / dist[big].sum()),
+        "distance_weighted_cos_head_forward_error": float(np.sum(dist[big] * np.cos(true_dir[big])) / dist[big].sum()),
         "still_windows": int(S.sum()),
-        "still_true_distance_p50_p98_max_m": [float(np.median(dist[S])), float(np.percentile(dist[S], 98)), float(dist[S].max())]
-        if S.any()
-        else None,
+        "still_true_distance_p50_p98_max_m": [float(np.median(dist[S])), float(np.percentile(dist[S], 98)), float(dist[S].max())] if S.any() else None,
         "missed_motion_windows": int(((~walk) & (~S) & (dist > 0.3)).sum()),
     }
-    data = f"simulated recordings, seeds {a.seeds} ({', '.join(SCENARIOS[k % 4] for k in range(len(a.seeds)))}), {a.duration:g} s each"
-    payload = {"_source": provenance(data=data), **fig}
+    data = f"benchmark protocol ({root.name}) '{a.split}' split, {len(files)} recordings (300 s each); primary IMU + barometer"
+    payload = {"_source": provenance(data=data, seed="protocol"), **fig}
+    pr = fig["per_recording_distance_ratio_mean_std_min_max"]
     lines = [
         "# Pedestrian model calibration (classical graph)",
         "",
-        f"Generated by `{payload['_source']['command']}`. Data: {data}; never used for testing.",
+        f"Generated by `{payload['_source']['command']}` (commit {payload['_source']['commit']}). Data: {data}; never used for testing.",
         "",
-        f"* step length L = a + b f: a = {coef[0]:.3f} m, b = {coef[1]:.3f} m s (`GraphConfig.ped_step_length`)",
+        f"* step length L = L0 (f / {P.F_REF:g})^alpha (f0 / {P.F_REF:g})^beta, f0 the recording's median step frequency: "
+        f"L0 = {coef[0]:.3f} m, alpha = {coef[1]:.3f}, beta = {coef[2]:.3f} (`GraphConfig.ped_step_length`; "
+        f"{fig['level_walking_windows']} level walking windows)",
+        f"* stairs (barometer rise per step >= {CLASSICAL.ped_stair_rise_m[1]:g} m, {fig['stair_windows']} windows): "
+        f"tread {tread:.3f} m per step (`ped_stair_tread_m`)",
         f"* walking windows (>= {CLASSICAL.ped_min_steps:g} step): {fig['walking_windows']} of {fig['windows']}; "
-        f"distance error median {100 * fig['walking_distance_rel_error_median']:.0f} %, forward RMS "
-        f"{fig['walking_forward_error_rms_m']:.2f} m, lateral (head not facing the walk) RMS {fig['walking_lateral_rms_m']:.2f} m, "
-        f"mean true distance {fig['walking_mean_true_distance_m']:.2f} m per window",
+        f"distance error median {100 * fig['walking_distance_rel_error_median']:.0f} %; model / true distance per recording "
+        f"{pr[0]:.3f} ± {pr[1]:.3f} (min {pr[2]:.3f}, max {pr[3]:.3f})",
+        f"* per-window error relative to the true distance (windows > 0.5 m): along the walk RMS {fig['along_rel_rms']:.2f}, "
+        f"across {fig['across_rel_rms']:.2f} (along the head's forward axis instead: across {fig['head_forward_across_rel_rms']:.2f}) "
+        "(`ped_sigma_frac`, `ped_lateral_frac`)",
+        f"* walking direction error RMS {fig['direction_error_rms_deg']:.1f} deg (head forward axis: "
+        f"{fig['head_forward_direction_error_rms_deg']:.1f} deg); distance-weighted mean cos of the error "
+        f"{fig['distance_weighted_cos_direction_error']:.3f} (head: {fig['distance_weighted_cos_head_forward_error']:.3f}: "
+        "the fraction of the path the model keeps)",
         f"* still windows: {fig['still_windows']}; true distance median / 98th pct / max "
         + (" / ".join(f"{x:.3f}" for x in fig["still_true_distance_p50_p98_max_m"]) + " m" if S.any() else "none"),
         f"* windows without steps or stillness that moved > 0.3 m (no factor): {fig['missed_motion_windows']}",

@@ -267,7 +267,7 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         for k in np.flatnonzero(cg.stillness):
             add(factors.zero_velocity_factor(V(int(k) + 1), config.zupt_sigma), cg.interval_factors[k])
     if config.pedestrian:
-        cg.detections.update(add_pedestrian_factors(cg, rec.imu, config))
+        cg.detections.update(add_pedestrian_factors(cg, rec.imu, config, rec.baro if use_baro else None))
     if use_baro:
         _add_baro(rec, cg, config, add)
     if use_mag:

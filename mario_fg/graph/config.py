@@ -64,10 +64,12 @@ class GraphConfig:
     barometer is in the graph (off: the barometer governs the vertical, ``graph.learned``).
 
     ``pedestrian`` (on in ``CLASSICAL``): the analytic pedestrian model of ``graph.pedestrian``
-    (step displacements every ``ped_window_s`` in the heading frame, step length
-    ``ped_step_length`` = (a, b) of L = a + b f, fitted by ``scripts/calibrate_pedestrian.py``
-    on simulated recordings never used for testing; stillness windows with zero displacement
-    and zero velocity); the learned graphs have learned displacements instead.
+    (step displacements every ``ped_window_s`` along the walking direction in the heading frame,
+    step length ``ped_step_length`` = (L0, alpha, beta) of L = L0 (f / 1.8)^alpha (f0 / 1.8)^beta
+    with f0 the recording's median step frequency, one tread ``ped_stair_tread_m`` per step on
+    stairs found by the barometer, fitted by ``scripts/calibrate_pedestrian.py`` on the
+    protocol's train split; stillness windows with zero displacement and zero velocity); the
+    learned graphs have learned displacements instead.
 
     Fault protections (``graph.gating``; on by default except the bias-jump test,
     ``without_protection()`` turns them off, by name of ``PROTECTIONS``, for comparisons;
@@ -145,10 +147,15 @@ class GraphConfig:
     ped_min_step_s: float = 0.25
     ped_max_step_s: float = 1.2
     ped_min_steps: float = 1.0
-    ped_step_length: tuple[float, float] = (-0.17, 0.44)
+    ped_step_length: tuple[float, float, float] = (0.616, 0.784, -0.865)
+    ped_stair_rise_m: tuple[float, float] = (0.05, 0.12)
+    ped_stair_tread_m: float = 0.302
+    ped_direction_band_hz: tuple[float, float] = (0.6, 4.0)
+    ped_direction_margin_s: float = 1.0
+    ped_direction_min_ratio: float = 3.0
     ped_max_step_length_m: float = 1.2
     ped_sigma_frac: float = 0.2
-    ped_lateral_frac: float = 0.3
+    ped_lateral_frac: float = 0.1
     ped_sigma_m: float = 0.05
     ped_still_accel_std: float = 0.3
     ped_still_gyro_std: float = 0.1

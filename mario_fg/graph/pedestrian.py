@@ -1,5 +1,6 @@
-"""Analytic pedestrian model for the classical graph: step detection, step length and stillness
-from the primary IMU alone (no learning), as displacement factors.
+"""Analytic pedestrian model for the classical graph: step detection, step length, walking
+direction and stillness from the primary IMU (and the barometer where the set has one), no
+learning, as displacement factors.
 
 What the field uses for head- or body-worn IMUs without learning (pedestrian dead reckoning):
 
@@ -9,15 +10,26 @@ What the field uses for head- or body-worn IMUs without learning (pedestrian dea
 * **Steps**: peaks of a_v (one per foot strike) higher than ``ped_peak_mps2`` and at least
   ``ped_min_step_s`` apart. The step count over a window is the piecewise-linear step phase
   (one step per peak interval; intervals over ``ped_max_step_s`` count as no walking).
-* **Step length** L = a + b f (m), f the local step frequency (steps/s): longer steps come with
-  faster cadence (``ped_step_length``, fitted by ``fit_step_length`` on recordings that are
-  never used for testing).
+* **Step length** L = L0 (f / F_REF)^alpha (f0 / F_REF)^beta (m), f the local step frequency
+  (steps/s) and f0 the recording's own median step frequency (self-calibration, no truth):
+  one person steps longer when faster (alpha > 0), a person whose usual cadence is high has
+  shorter steps (beta < 0). ``ped_step_length`` = (L0, alpha, beta), fitted by
+  ``fit_step_length`` on recordings never used for testing.
+* **Stairs** (barometer in the set): the barometric height change per step r (m) gives the
+  stair fraction clip((r - lo) / (hi - lo), 0, 1) of ``ped_stair_rise_m`` = (lo, hi); on
+  stairs a step covers one tread, ``ped_stair_tread_m`` (m, horizontal).
+* **Walking direction**: the head looks around, so its yaw is not the direction of travel.
+  The horizontal specific force, band-passed at ``ped_direction_band_hz`` in a yaw-fixed frame
+  (yaw: the gyro about u_B), sways sideways at the stride frequency: the walk runs
+  perpendicular to its principal axis (over the window +- ``ped_direction_margin_s``), on the
+  side the head faces. Where the axis is not clear (eigenvalue ratio below
+  ``ped_direction_min_ratio``) the head's forward axis stands in.
 * **Displacement factor** every ``ped_window_s`` between keyframes i and j (non-overlapping
-  windows): d = (N L, 0, free) in the heading frame H_i (x forward, y left, z up; vertical
-  left to the barometer / IMU), sigma_forward = ``ped_sigma_frac`` |d| + ``ped_sigma_m``,
-  sigma_lateral = ``ped_lateral_frac`` |d| + ``ped_sigma_m`` (the head looks around while
-  walking), no robust kernel by default (``ped_robust``: with a Huber kernel a 5-min solve
-  settled in a minimum that treated the step factors as outliers, ATE 67 km against 13 m).
+  windows): d = N L (cos delta, sin delta, free) in the heading frame H_i (x forward, y left,
+  z up; delta the walking direction; vertical left to the barometer / IMU), sigma along the
+  walk ``ped_sigma_frac`` N L + ``ped_sigma_m``, across it ``ped_lateral_frac`` N L +
+  ``ped_sigma_m``, no robust kernel by default (``ped_robust``: with a Huber kernel a 5-min
+  solve settled in a minimum that treated the step factors as outliers, ATE 67 km against 13 m).
 * **Stillness**: a window without steps whose specific-force and rate spreads are below
   ``ped_still_accel_std`` / ``ped_still_gyro_std`` gets d = 0 (sigma ``ped_still_sigma_m``)
   and a zero-velocity factor at its end keyframe (sigma ``ped_still_velocity_sigma``: head
@@ -34,9 +46,10 @@ from gtsam.symbol_shorthand import V, X
 from scipy.signal import butter, filtfilt, find_peaks
 
 import factors
-from mario_fg.data.recording import ImuStream
+from mario_fg.data.recording import BaroStream, ImuStream
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.gating import up_in_body
+from mario_fg.preprocess.baro import moving_average, pressure_to_altitude
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
 if TYPE_CHECKING:
@@ -44,6 +57,12 @@ if TYPE_CHECKING:
 
 GRAVITY = 9.81
 RATE_HZ = 100.0
+F_REF = 1.8
+"""Reference step frequency (steps/s) of the step-length model."""
+FORWARD_B = np.array([0.0, 0.0, 1.0])
+"""The body forward axis (+Z_B, as ``geometry.heading``)."""
+BARO_SMOOTH_S = 1.0
+"""Moving-average window (s) of the barometric height used for the rise per step."""
 FREE_SIGMA = 100.0
 """Sigma (m) of the vertical component: left to the barometer and the IMU."""
 
@@ -51,18 +70,21 @@ FREE_SIGMA = 100.0
 @dataclass
 class PedestrianSignals:
     """The primary IMU's pedestrian signals on a ``RATE_HZ`` grid: times t (s), low-passed vertical
-    specific force a_v (m/s^2), specific-force and rate magnitudes (m/s^2, rad/s), and the
-    detected step times (s)."""
+    specific force a_v (m/s^2), specific-force and rate magnitudes (m/s^2, rad/s), yaw (rad,
+    the gyro integrated about up, from 0 at the start), the band-passed horizontal specific
+    force (N,2) in the yaw-fixed frame (m/s^2), and the detected step times (s)."""
 
     t: np.ndarray
     a_v: np.ndarray
     f_norm: np.ndarray
     w_norm: np.ndarray
+    yaw: np.ndarray
+    a_h: np.ndarray
     steps: np.ndarray
 
 
-def pedestrian_signals(imu: ImuStream, lowpass_hz: float, peak_mps2: float, min_step_s: float) -> PedestrianSignals:
-    """Vertical specific force and step times of ``imu`` (see the module docstring)."""
+def pedestrian_signals(imu: ImuStream, config: GraphConfig) -> PedestrianSignals:
+    """Vertical and horizontal specific force, yaw and step times of ``imu`` (see the module docstring)."""
     body = imu_at_body_origin(imu)
     edges = np.arange(body.t[0], body.t[-1], 1.0 / RATE_HZ)
     idx = np.clip(np.searchsorted(body.t, edges), 0, len(body.t) - 1)
@@ -75,11 +97,22 @@ def pedestrian_signals(imu: ImuStream, lowpass_hz: float, peak_mps2: float, min_
     t = 0.5 * (edges[1:] + edges[:-1])
     up = up_in_body(imu, t)
     a_v = np.einsum("ij,ij->i", f, up) - GRAVITY
+    yaw = np.cumsum(np.einsum("ij,ij->i", w, up)) / RATE_HZ
+    x_h = FORWARD_B - up * (up @ FORWARD_B)[:, None]
+    x_h /= np.maximum(np.linalg.norm(x_h, axis=1), 1e-9)[:, None]
+    y_h = np.cross(up, x_h)
+    fx, fy = np.einsum("ij,ij->i", f, x_h), np.einsum("ij,ij->i", f, y_h)
+    c, s = np.cos(yaw), np.sin(yaw)
+    a_h = np.column_stack([c * fx - s * fy, s * fx + c * fy])
     if len(a_v) > 30:
-        b, a = butter(2, lowpass_hz / (0.5 * RATE_HZ))
+        b, a = butter(2, config.ped_lowpass_hz / (0.5 * RATE_HZ))
         a_v = filtfilt(b, a, a_v)
-    peaks, _ = find_peaks(a_v, height=peak_mps2, distance=max(int(round(min_step_s * RATE_HZ)), 1))
-    return PedestrianSignals(t=t, a_v=a_v, f_norm=np.linalg.norm(f, axis=1), w_norm=np.linalg.norm(w, axis=1), steps=t[peaks])
+        b, a = butter(2, np.asarray(config.ped_direction_band_hz) / (0.5 * RATE_HZ), "band")
+        a_h = filtfilt(b, a, a_h, axis=0)
+    peaks, _ = find_peaks(a_v, height=config.ped_peak_mps2, distance=max(int(round(config.ped_min_step_s * RATE_HZ)), 1))
+    return PedestrianSignals(
+        t=t, a_v=a_v, f_norm=np.linalg.norm(f, axis=1), w_norm=np.linalg.norm(w, axis=1), yaw=yaw, a_h=a_h, steps=t[peaks]
+    )
 
 
 def step_phase(steps: np.ndarray, t: np.ndarray, max_step_s: float) -> np.ndarray:
@@ -112,26 +145,78 @@ def step_frequency(steps: np.ndarray, t: np.ndarray, max_step_s: float) -> np.nd
     return out
 
 
+def step_length(frequency: np.ndarray, cadence: float, params: tuple[float, float, float]) -> np.ndarray:
+    """Level-ground step length (m) L0 (f / F_REF)^alpha (f0 / F_REF)^beta at step frequencies
+    ``frequency`` (steps/s; 0 gives 0) of a person whose median step frequency is ``cadence``."""
+    L0, alpha, beta = params
+    f = np.asarray(frequency, dtype=float)
+    out = np.zeros(f.shape)
+    ok = f > 0
+    if ok.any() and cadence > 0:
+        out[ok] = L0 * (f[ok] / F_REF) ** alpha * (cadence / F_REF) ** beta
+    return out
+
+
+def stair_fraction(rise_per_step_m: np.ndarray, rise_m: tuple[float, float]) -> np.ndarray:
+    """Fraction (0..1) of a window's steps on stairs from its barometric height change per step (m, either sign)."""
+    lo, hi = rise_m
+    return np.clip((np.abs(rise_per_step_m) - lo) / (hi - lo), 0.0, 1.0)
+
+
+def walking_direction(sig: PedestrianSignals, t0: np.ndarray, t1: np.ndarray, margin_s: float, min_ratio: float) -> np.ndarray:
+    """Walking direction (rad) in the heading frame at ``t0`` over each window [t0, t1]: perpendicular
+    to the principal axis of the horizontal sway (within +- 90 deg of the head's forward axis;
+    0 where the axis is less clear than ``min_ratio``)."""
+    c = np.vstack([np.zeros((1, 3)), np.cumsum(np.column_stack([sig.a_h[:, 0] ** 2, sig.a_h[:, 1] ** 2, sig.a_h.prod(axis=1)]), axis=0)])
+    m = np.vstack([np.zeros((1, 2)), np.cumsum(sig.a_h, axis=0)])
+    a = np.searchsorted(sig.t, t0 - margin_s)
+    b = np.searchsorted(sig.t, t1 + margin_s)
+    n = np.maximum(b - a, 1)
+    mean = (m[b] - m[a]) / n[:, None]
+    xx, yy, xy = ((c[b] - c[a]) / n[:, None]).T
+    xx, yy, xy = xx - mean[:, 0] ** 2, yy - mean[:, 1] ** 2, xy - mean[:, 0] * mean[:, 1]
+    axis = 0.5 * np.arctan2(2.0 * xy, xx - yy)
+    half = np.sqrt(0.25 * (xx - yy) ** 2 + xy**2)
+    ratio = (0.5 * (xx + yy) + half) / np.maximum(0.5 * (xx + yy) - half, 1e-12)
+    yaw0 = sig.yaw[np.clip(np.searchsorted(sig.t, t0), 0, len(sig.t) - 1)]
+    delta = np.angle(np.exp(1j * (axis + 0.5 * np.pi - yaw0)))
+    delta = np.where(np.abs(delta) > 0.5 * np.pi, np.angle(np.exp(1j * (delta + np.pi))), delta)
+    return np.where((ratio >= min_ratio) & (b - a > 2), delta, 0.0)
+
+
+def baro_rise(baro: BaroStream, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
+    """Barometric height change (m) over each window [t0, t1], the altitude smoothed over ``BARO_SMOOTH_S``."""
+    rate = 1.0 / float(np.median(np.diff(baro.t))) if len(baro.t) > 1 else 1.0
+    h = moving_average(pressure_to_altitude(baro.pressure), max(int(round(BARO_SMOOTH_S * rate)), 1))
+    return np.interp(t1, baro.t, h) - np.interp(t0, baro.t, h)
+
+
 @dataclass
 class PedestrianWindows:
-    """Per window (keyframes i -> j): steps N, step frequency (Hz), still flag, and the model's
-    forward displacement N L (m)."""
+    """Per window (keyframes i -> j): steps N, step frequency (Hz), still flag, stair fraction,
+    walking direction (rad, in H_i), and the model's displacement along the walk N L (m);
+    ``cadence``: the recording's median step frequency (Hz)."""
 
     pairs: list[tuple[int, int]]
     steps: np.ndarray
     frequency: np.ndarray
     still: np.ndarray
+    stairs: np.ndarray
+    direction: np.ndarray
     forward_m: np.ndarray
+    cadence: float = 0.0
 
 
-def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> PedestrianWindows:
-    """Step count, frequency and stillness over non-overlapping ``ped_window_s`` windows of keyframes ``kf_t``."""
-    sig = pedestrian_signals(imu, config.ped_lowpass_hz, config.ped_peak_mps2, config.ped_min_step_s)
+def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig, baro: BaroStream | None = None) -> PedestrianWindows:
+    """Steps, stillness, stairs (with ``baro``) and walking direction over non-overlapping
+    ``ped_window_s`` windows of keyframes ``kf_t`` (s)."""
+    sig = pedestrian_signals(imu, config)
     per = max(int(round(config.ped_window_s / float(np.median(np.diff(kf_t))))), 1) if len(kf_t) > 1 else 1
     starts = np.arange(0, len(kf_t) - per, per)
     pairs = [(int(i), int(i + per)) for i in starts]
     if not pairs:
-        return PedestrianWindows([], np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool), np.zeros(0))
+        empty = np.zeros(0)
+        return PedestrianWindows([], empty, empty, np.zeros(0, dtype=bool), empty, empty, empty)
     ti, tj = kf_t[starts], kf_t[starts + per]
     phase = step_phase(sig.steps, np.r_[ti, tj], config.ped_max_step_s)
     n = phase[len(ti) :] - phase[: len(ti)]
@@ -141,24 +226,35 @@ def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) ->
         sel = (sig.t >= a) & (sig.t < b)
         if sel.sum() >= 3 and n[k] == 0.0:
             still[k] = sig.f_norm[sel].std() < config.ped_still_accel_std and sig.w_norm[sel].std() < config.ped_still_gyro_std
-    a0, a1 = config.ped_step_length
-    length = np.clip(a0 + a1 * freq, 0.0, config.ped_max_step_length_m)
-    return PedestrianWindows(pairs=pairs, steps=n, frequency=freq, still=still, forward_m=n * length)
+    stepping = (n >= config.ped_min_steps) & (freq > 0)
+    cadence = float(np.median(freq[stepping])) if stepping.any() else 0.0
+    length = np.clip(step_length(freq, cadence, config.ped_step_length), 0.0, config.ped_max_step_length_m)
+    stairs = np.zeros(len(pairs))
+    if baro is not None and len(baro.t) > 1:
+        stairs = stair_fraction(baro_rise(baro, ti, tj) / np.maximum(n, 1.0), config.ped_stair_rise_m)
+        length = (1.0 - stairs) * length + stairs * config.ped_stair_tread_m
+    direction = walking_direction(sig, ti, tj, config.ped_direction_margin_s, config.ped_direction_min_ratio)
+    return PedestrianWindows(
+        pairs=pairs, steps=n, frequency=freq, still=still, stairs=stairs, direction=direction, forward_m=n * length, cadence=cadence
+    )
 
 
-def fit_step_length(steps: np.ndarray, frequency: np.ndarray, distance_m: np.ndarray) -> tuple[float, float]:
-    """Least-squares (a, b) of distance = N (a + b f) over walking windows (N >= 1 step)."""
-    walk = steps >= 1.0
-    A = np.column_stack([steps[walk], steps[walk] * frequency[walk]])
-    coef, *_ = np.linalg.lstsq(A, distance_m[walk], rcond=None)
-    return float(coef[0]), float(coef[1])
+def fit_step_length(steps: np.ndarray, frequency: np.ndarray, cadence: np.ndarray, distance_m: np.ndarray) -> tuple[float, float, float]:
+    """Least-squares (L0, alpha, beta) of log(distance / N) = log L0 + alpha log(f / F_REF) + beta
+    log(f0 / F_REF) over level walking windows (N >= 1 step, f > 0, distance > 0); ``cadence``:
+    f0 of each window's recording (Hz)."""
+    ok = (steps >= 1.0) & (frequency > 0) & (cadence > 0) & (distance_m > 0)
+    A = np.column_stack([np.ones(ok.sum()), np.log(frequency[ok] / F_REF), np.log(cadence[ok] / F_REF)])
+    coef, *_ = np.linalg.lstsq(A, np.log(distance_m[ok] / steps[ok]), rcond=None)
+    return float(np.exp(coef[0])), float(coef[1]), float(coef[2])
 
 
-def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConfig) -> dict[str, int]:
-    """Add the pedestrian displacement and stillness factors of ``imu`` to ``cg``; returns counts by name."""
-    win = pedestrian_windows(imu, cg.kf_t, config)
+def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConfig, baro: BaroStream | None = None) -> dict[str, int]:
+    """Add the pedestrian displacement and stillness factors of ``imu`` (stairs from ``baro``
+    where given) to ``cg``; returns counts by name."""
+    win = pedestrian_windows(imu, cg.kf_t, config, baro)
     moving = 0
-    for (i, j), n, d, still in zip(win.pairs, win.steps, win.forward_m, win.still):
+    for (i, j), n, d, still, delta in zip(win.pairs, win.steps, win.forward_m, win.still, win.direction):
         if still:
             sig = np.array([config.ped_still_sigma_m] * 2 + [FREE_SIGMA])
             z = np.zeros(3)
@@ -166,10 +262,18 @@ def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConf
             cg.interval_factors[j - 1].append(cg.graph.size())
             cg.graph.add(factors.zero_velocity_factor(V(j), config.ped_still_velocity_sigma, robust=config.ped_robust))
         elif n >= config.ped_min_steps:
+            c, s = np.cos(delta), np.sin(delta)
+            R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
             sig = np.array(
                 [config.ped_sigma_frac * d + config.ped_sigma_m, config.ped_lateral_frac * d + config.ped_sigma_m, FREE_SIGMA]
             )
-            z = np.array([d, 0.0, 0.0])
-            cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), z, np.diag(sig**2), robust=config.ped_robust))
+            z = np.array([d * c, d * s, 0.0])
+            cov = R @ np.diag(sig**2) @ R.T
+            cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), z, cov, robust=config.ped_robust))
             moving += 1
-    return {"pedestrian_step_windows": moving, "pedestrian_still_windows": int(win.still.sum()), "pedestrian_steps": int(round(win.steps.sum()))}
+    return {
+        "pedestrian_step_windows": moving,
+        "pedestrian_still_windows": int(win.still.sum()),
+        "pedestrian_steps": int(round(win.steps.sum())),
+        "pedestrian_stair_windows": int(np.sum(win.stairs >= 0.5)),
+    }

@@ -1,4 +1,5 @@
-"""The analytic pedestrian model: step phase, step detection on a simulated walk, stillness, and its factors."""
+"""The analytic pedestrian model: step phase, step length, stairs, walking direction, step detection
+on synthetic and simulated walks, stillness, and its factors."""
 
 from __future__ import annotations
 
@@ -7,10 +8,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from mario_fg.data.recording import BaroStream, ImuStream
 from mario_fg.estimate.strapdown import initial_state
 from mario_fg.graph import pedestrian as P
 from mario_fg.graph.builder import build_graph, keyframe_times
 from mario_fg.graph.config import CLASSICAL, SENSOR_SETS
+from mario_fg.preprocess.baro import altitude_to_pressure
 from mario_fg.sim import simulate_recording
 from mario_fg.sim.config import SimConfig
 
@@ -20,6 +23,78 @@ def test_step_phase_counts_steps_and_stays_flat_over_pauses():
     t = np.array([0.0, 0.25, 1.0, 2.0, 3.9, 4.5])
     np.testing.assert_allclose(P.step_phase(steps, t, 1.2), [0.0, 0.5, 2.0, 2.0, 2.0, 4.0])
     np.testing.assert_allclose(P.step_frequency(steps, np.array([0.5, 10.0]), 1.2), [2.0, 0.0])
+
+
+def test_step_length_model_and_its_fit_recover_known_parameters():
+    params = (0.65, 0.8, -0.9)
+    np.testing.assert_allclose(P.step_length(np.array([P.F_REF, 0.0]), P.F_REF, params), [0.65, 0.0])
+    assert P.step_length(np.array([2.0]), 2.0, params)[0] == pytest.approx(0.65 * (2.0 / P.F_REF) ** -0.1)
+    rng = np.random.default_rng(0)
+    f = rng.uniform(1.5, 2.2, 400)
+    f0 = rng.uniform(1.6, 2.1, 400)
+    steps = rng.integers(1, 3, 400).astype(float)
+    dist = steps * np.array([P.step_length(f[k : k + 1], f0[k], params)[0] for k in range(400)])
+    np.testing.assert_allclose(P.fit_step_length(steps, f, f0, dist), params, atol=1e-9)
+
+
+def test_stair_fraction_ramps_between_its_two_rises():
+    np.testing.assert_allclose(P.stair_fraction(np.array([0.0, 0.085, -0.2, 0.12]), (0.05, 0.12)), [0.0, 0.5, 1.0, 1.0])
+
+
+def _sway_signals(delta: float, yaw0: float, cadence: float = 1.8) -> P.PedestrianSignals:
+    """Signals of a walk at ``delta`` (rad) left of a head at yaw ``yaw0``, with sideways sway at the stride frequency."""
+    t = np.arange(0.0, 10.0, 0.01)
+    across = yaw0 + delta + 0.5 * np.pi
+    sway = np.sin(np.pi * cadence * t) + 0.1 * np.sin(2 * np.pi * cadence * t)
+    a_h = np.column_stack([np.cos(across) * sway, np.sin(across) * sway])
+    zero = np.zeros(len(t))
+    return P.PedestrianSignals(t=t, a_v=zero, f_norm=zero, w_norm=zero, yaw=np.full(len(t), yaw0), a_h=a_h, steps=np.zeros(0))
+
+
+@pytest.mark.parametrize("delta", [0.0, 0.5, -1.2])
+def test_walking_direction_is_perpendicular_to_the_sway(delta):
+    sig = _sway_signals(delta, yaw0=2.0)
+    out = P.walking_direction(sig, np.array([3.0, 5.0]), np.array([4.0, 6.0]), margin_s=1.0, min_ratio=3.0)
+    np.testing.assert_allclose(out, [delta, delta], atol=1e-6)
+
+
+def test_walking_direction_falls_back_to_the_head_without_a_clear_sway():
+    sig = _sway_signals(0.7, yaw0=0.0)
+    sig.a_h = np.random.default_rng(1).normal(size=sig.a_h.shape)
+    out = P.walking_direction(sig, np.array([3.0]), np.array([4.0]), margin_s=1.0, min_ratio=3.0)
+    np.testing.assert_allclose(out, [0.0])
+
+
+def _bouncing_imu(cadence: float, duration: float = 12.0) -> ImuStream:
+    """A level, non-rotating IMU (B = S, +Y up) whose vertical specific force bounces once per step at ``cadence`` steps/s."""
+    t = np.arange(0.0, duration, 0.005)
+    accel = np.zeros((len(t), 3))
+    accel[:, 1] = P.GRAVITY + 2.0 * np.cos(2 * np.pi * cadence * t)
+    return ImuStream(name="imu", t=t, gyro=np.zeros((len(t), 3)), accel=accel)
+
+
+def test_a_known_cadence_gives_the_known_step_count_and_length():
+    imu = _bouncing_imu(2.0)
+    kf = np.arange(0.0, 12.0, 0.1)
+    win = P.pedestrian_windows(imu, kf, CLASSICAL)
+    inner = slice(2, -2)
+    np.testing.assert_allclose(win.steps[inner], 2.0, atol=1e-6)
+    np.testing.assert_allclose(win.frequency[inner], 2.0, atol=1e-6)
+    assert win.cadence == pytest.approx(2.0)
+    expected = 2.0 * P.step_length(np.array([2.0]), 2.0, CLASSICAL.ped_step_length)[0]
+    np.testing.assert_allclose(win.forward_m[inner], expected, rtol=1e-6)
+    assert not win.still.any() and not win.stairs.any()
+
+
+def test_the_barometer_turns_a_climb_into_one_tread_per_step():
+    imu = _bouncing_imu(1.6)
+    kf = np.arange(0.0, 12.0, 0.1)
+    tb = np.arange(0.0, 12.0, 0.02)
+    baro = BaroStream(name="baro", t=tb, pressure=altitude_to_pressure(100.0 + 0.16 * 1.6 * tb))
+    win = P.pedestrian_windows(imu, kf, CLASSICAL, baro)
+    inner = slice(2, -2)
+    np.testing.assert_allclose(win.stairs[inner], 1.0)
+    np.testing.assert_allclose(win.forward_m[inner], win.steps[inner] * CLASSICAL.ped_stair_tread_m, rtol=1e-6)
 
 
 @pytest.fixture(scope="module")
