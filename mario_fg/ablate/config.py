@@ -23,7 +23,7 @@ holds unseen subjects)."""
 class AblateConfig:
     """The grid: ``variants`` x ``backbones`` x ``sensor_sets`` (Table 1), plus the fusion and
     gravity ablation models run with ``ablation_methods``, on the first ``sequences`` (0 = all)
-    test recordings of ``root`` (empty: the simulated benchmark of :data:`BENCHMARK`), whole
+    test recordings of ``root`` (at most ``per_subject`` per simulated person, 0 = all) (empty: the simulated benchmark of :data:`BENCHMARK`), whole
     (``duration`` 0, the default: heading and vertical drift only grow large after minutes, and
     30 s crops of 19-49 m of path could not resolve a 30-40 % effect) or cropped to ``duration``
     s; graphs with keyframes at ``keyframe_hz``.
@@ -42,6 +42,7 @@ class AblateConfig:
     ablation_methods: tuple[str, ...] = ("network", "network-fused")
     root: str = ""
     sequences: int = 0
+    per_subject: int = 0
     duration: float = 0.0
     keyframe_hz: float = 10.0
     backend: str = "process"

@@ -60,7 +60,7 @@ def sequences_of(cfg: AblateConfig) -> list[Sequence]:
         from mario_fg.train.dataset import benchmark_root
 
         root = benchmark_root(BENCHMARK, progress=cfg.progress)
-    return split_sequences(root, cfg.sequences, cfg.duration)
+    return split_sequences(root, cfg.sequences, cfg.duration, cfg.per_subject)
 
 
 def _sequence_id(seq: Sequence, keep_trajectory: bool) -> dict:

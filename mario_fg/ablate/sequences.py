@@ -65,12 +65,27 @@ def crop_recording(rec: Recording, t_end: float) -> Recording:
     return replace(rec, **out, ground_truth=_crop_truth(rec.ground_truth, t_end))
 
 
-def split_sequences(root: str | Path, count: int = 0, duration: float = 0.0) -> list[Sequence]:
-    """The first ``count`` (0 = all) recordings of ``<root>/test_list.txt``, cropped to ``duration`` s."""
+def subject_of(name: str) -> str:
+    """The simulated person of a benchmark recording name (``subj007_seed100700_office`` -> ``subj007``)."""
+    return name.split("_")[0]
+
+
+def split_sequences(root: str | Path, count: int = 0, duration: float = 0.0, per_subject: int = 0) -> list[Sequence]:
+    """The recordings of ``<root>/test_list.txt``: at most ``per_subject`` per person (0 = all, in
+    list order), then the first ``count`` (0 = all), cropped to ``duration`` s."""
     listing = Path(root) / "test_list.txt"
     if not listing.exists():
         raise InputError(f"{listing}: no test split list (expected a benchmark folder from 'mario-fg simulate --benchmark')")
     entries = [line.strip() for line in listing.read_text().splitlines() if line.strip()]
+    if per_subject:
+        seen: dict[str, int] = {}
+        kept = []
+        for e in entries:
+            who = subject_of(Path(e).name)
+            seen[who] = seen.get(who, 0) + 1
+            if seen[who] <= per_subject:
+                kept.append(e)
+        entries = kept
     if count:
         entries = entries[:count]
     seqs = [Sequence(Path(e).name, str(Path(root) / f"{e}.h5"), duration) for e in entries]

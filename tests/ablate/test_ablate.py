@@ -144,3 +144,14 @@ def test_benchmark_is_the_training_data():
     spec.loader.exec_module(mod)
     for key in ("root", "sim_subjects", "sim_recordings_per_subject", "sim_duration", "sim_seed"):
         assert getattr(BENCHMARK, key) == getattr(mod.DATA, key)
+
+
+def test_split_sequences_per_subject_keeps_the_first_of_each_person(tmp_path):
+    names = ["subj007_seed100700_office", "subj007_seed100701_mixed", "subj008_seed100800_mixed", "subj008_seed100801_walk", "subj010_seed101000_stairs"]
+    (tmp_path / "test").mkdir()
+    for n in names:
+        (tmp_path / "test" / f"{n}.h5").write_bytes(b"")
+    (tmp_path / "test_list.txt").write_text("".join(f"test/{n}\n" for n in names))
+    assert [s.name for s in split_sequences(tmp_path, per_subject=1)] == [names[0], names[2], names[4]]
+    assert [s.name for s in split_sequences(tmp_path, count=2, per_subject=1)] == [names[0], names[2]]
+    assert len(split_sequences(tmp_path)) == 5
