@@ -65,8 +65,8 @@ class GraphConfig:
 
     ``pedestrian`` (on in ``CLASSICAL``): the analytic pedestrian model of ``graph.pedestrian``
     (step displacements every ``ped_window_s`` along the walking direction in the heading frame,
-    step length ``ped_step_length`` = (L0, alpha, beta) of L = L0 (f / 1.8)^alpha (f0 / 1.8)^beta
-    with f0 the recording's median step frequency, one tread ``ped_stair_tread_m`` per step on
+    step length ``ped_step_length`` = (L0, alpha) of L = L0 (f / 1.8)^alpha, f the step
+    frequency (steps/s), one tread ``ped_stair_tread_m`` per step on
     stairs found by the barometer, fitted by ``scripts/calibrate_pedestrian.py`` on the
     protocol's train split; stillness windows with zero displacement and zero velocity); the
     learned graphs have learned displacements instead.
@@ -147,7 +147,7 @@ class GraphConfig:
     ped_min_step_s: float = 0.25
     ped_max_step_s: float = 1.2
     ped_min_steps: float = 1.0
-    ped_step_length: tuple[float, float, float] = (0.616, 0.784, -0.865)
+    ped_step_length: tuple[float, float] = (0.627, 0.520)
     ped_stair_rise_m: tuple[float, float] = (0.05, 0.12)
     ped_stair_tread_m: float = 0.302
     ped_direction_band_hz: tuple[float, float] = (0.6, 4.0)

@@ -10,11 +10,12 @@ What the field uses for head- or body-worn IMUs without learning (pedestrian dea
 * **Steps**: peaks of a_v (one per foot strike) higher than ``ped_peak_mps2`` and at least
   ``ped_min_step_s`` apart. The step count over a window is the piecewise-linear step phase
   (one step per peak interval; intervals over ``ped_max_step_s`` count as no walking).
-* **Step length** L = L0 (f / F_REF)^alpha (f0 / F_REF)^beta (m), f the local step frequency
-  (steps/s) and f0 the recording's own median step frequency (self-calibration, no truth):
-  one person steps longer when faster (alpha > 0), a person whose usual cadence is high has
-  shorter steps (beta < 0). ``ped_step_length`` = (L0, alpha, beta), fitted by
-  ``fit_step_length`` on recordings never used for testing.
+* **Step length** L = L0 (f / F_REF)^alpha (m), f the local step frequency (steps/s): longer
+  steps come with faster cadence. ``ped_step_length`` = (L0, alpha), fitted by
+  ``fit_step_length`` on recordings never used for testing. Scaling by the recording's own
+  median cadence (a person with a high cadence has shorter steps) fitted the windows better
+  but spread the per-recording distance more (train / val: 0.096 / 0.132 against 0.088 /
+  0.116 std of model / true distance), so L depends on the local frequency only.
 * **Stairs** (barometer in the set): the barometric height change per step r (m) gives the
   stair fraction clip((r - lo) / (hi - lo), 0, 1) of ``ped_stair_rise_m`` = (lo, hi); on
   stairs a step covers one tread, ``ped_stair_tread_m`` (m, horizontal).
@@ -145,15 +146,13 @@ def step_frequency(steps: np.ndarray, t: np.ndarray, max_step_s: float) -> np.nd
     return out
 
 
-def step_length(frequency: np.ndarray, cadence: float, params: tuple[float, float, float]) -> np.ndarray:
-    """Level-ground step length (m) L0 (f / F_REF)^alpha (f0 / F_REF)^beta at step frequencies
-    ``frequency`` (steps/s; 0 gives 0) of a person whose median step frequency is ``cadence``."""
-    L0, alpha, beta = params
+def step_length(frequency: np.ndarray, params: tuple[float, float]) -> np.ndarray:
+    """Level-ground step length (m) L0 (f / F_REF)^alpha at step frequencies ``frequency`` (steps/s; 0 gives 0)."""
+    L0, alpha = params
     f = np.asarray(frequency, dtype=float)
     out = np.zeros(f.shape)
     ok = f > 0
-    if ok.any() and cadence > 0:
-        out[ok] = L0 * (f[ok] / F_REF) ** alpha * (cadence / F_REF) ** beta
+    out[ok] = L0 * (f[ok] / F_REF) ** alpha
     return out
 
 
@@ -194,8 +193,7 @@ def baro_rise(baro: BaroStream, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
 @dataclass
 class PedestrianWindows:
     """Per window (keyframes i -> j): steps N, step frequency (Hz), still flag, stair fraction,
-    walking direction (rad, in H_i), and the model's displacement along the walk N L (m);
-    ``cadence``: the recording's median step frequency (Hz)."""
+    walking direction (rad, in H_i), and the model's displacement along the walk N L (m)."""
 
     pairs: list[tuple[int, int]]
     steps: np.ndarray
@@ -204,7 +202,6 @@ class PedestrianWindows:
     stairs: np.ndarray
     direction: np.ndarray
     forward_m: np.ndarray
-    cadence: float = 0.0
 
 
 def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig, baro: BaroStream | None = None) -> PedestrianWindows:
@@ -226,27 +223,24 @@ def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig, ba
         sel = (sig.t >= a) & (sig.t < b)
         if sel.sum() >= 3 and n[k] == 0.0:
             still[k] = sig.f_norm[sel].std() < config.ped_still_accel_std and sig.w_norm[sel].std() < config.ped_still_gyro_std
-    stepping = (n >= config.ped_min_steps) & (freq > 0)
-    cadence = float(np.median(freq[stepping])) if stepping.any() else 0.0
-    length = np.clip(step_length(freq, cadence, config.ped_step_length), 0.0, config.ped_max_step_length_m)
+    length = np.clip(step_length(freq, config.ped_step_length), 0.0, config.ped_max_step_length_m)
     stairs = np.zeros(len(pairs))
     if baro is not None and len(baro.t) > 1:
         stairs = stair_fraction(baro_rise(baro, ti, tj) / np.maximum(n, 1.0), config.ped_stair_rise_m)
         length = (1.0 - stairs) * length + stairs * config.ped_stair_tread_m
     direction = walking_direction(sig, ti, tj, config.ped_direction_margin_s, config.ped_direction_min_ratio)
     return PedestrianWindows(
-        pairs=pairs, steps=n, frequency=freq, still=still, stairs=stairs, direction=direction, forward_m=n * length, cadence=cadence
+        pairs=pairs, steps=n, frequency=freq, still=still, stairs=stairs, direction=direction, forward_m=n * length
     )
 
 
-def fit_step_length(steps: np.ndarray, frequency: np.ndarray, cadence: np.ndarray, distance_m: np.ndarray) -> tuple[float, float, float]:
-    """Least-squares (L0, alpha, beta) of log(distance / N) = log L0 + alpha log(f / F_REF) + beta
-    log(f0 / F_REF) over level walking windows (N >= 1 step, f > 0, distance > 0); ``cadence``:
-    f0 of each window's recording (Hz)."""
-    ok = (steps >= 1.0) & (frequency > 0) & (cadence > 0) & (distance_m > 0)
-    A = np.column_stack([np.ones(ok.sum()), np.log(frequency[ok] / F_REF), np.log(cadence[ok] / F_REF)])
+def fit_step_length(steps: np.ndarray, frequency: np.ndarray, distance_m: np.ndarray) -> tuple[float, float]:
+    """Least-squares (L0, alpha) of log(distance / N) = log L0 + alpha log(f / F_REF) over level
+    walking windows (N >= 1 step, f > 0, distance > 0)."""
+    ok = (steps >= 1.0) & (frequency > 0) & (distance_m > 0)
+    A = np.column_stack([np.ones(ok.sum()), np.log(frequency[ok] / F_REF)])
     coef, *_ = np.linalg.lstsq(A, np.log(distance_m[ok] / steps[ok]), rcond=None)
-    return float(np.exp(coef[0])), float(coef[1]), float(coef[2])
+    return float(np.exp(coef[0])), float(coef[1])
 
 
 def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConfig, baro: BaroStream | None = None) -> dict[str, int]:

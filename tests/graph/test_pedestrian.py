@@ -26,15 +26,14 @@ def test_step_phase_counts_steps_and_stays_flat_over_pauses():
 
 
 def test_step_length_model_and_its_fit_recover_known_parameters():
-    params = (0.65, 0.8, -0.9)
-    np.testing.assert_allclose(P.step_length(np.array([P.F_REF, 0.0]), P.F_REF, params), [0.65, 0.0])
-    assert P.step_length(np.array([2.0]), 2.0, params)[0] == pytest.approx(0.65 * (2.0 / P.F_REF) ** -0.1)
+    params = (0.65, 0.8)
+    np.testing.assert_allclose(P.step_length(np.array([P.F_REF, 0.0]), params), [0.65, 0.0])
+    assert P.step_length(np.array([2.0]), params)[0] == pytest.approx(0.65 * (2.0 / P.F_REF) ** 0.8)
     rng = np.random.default_rng(0)
     f = rng.uniform(1.5, 2.2, 400)
-    f0 = rng.uniform(1.6, 2.1, 400)
     steps = rng.integers(1, 3, 400).astype(float)
-    dist = steps * np.array([P.step_length(f[k : k + 1], f0[k], params)[0] for k in range(400)])
-    np.testing.assert_allclose(P.fit_step_length(steps, f, f0, dist), params, atol=1e-9)
+    dist = steps * P.step_length(f, params)
+    np.testing.assert_allclose(P.fit_step_length(steps, f, dist), params, atol=1e-9)
 
 
 def test_stair_fraction_ramps_between_its_two_rises():
@@ -80,8 +79,7 @@ def test_a_known_cadence_gives_the_known_step_count_and_length():
     inner = slice(2, -2)
     np.testing.assert_allclose(win.steps[inner], 2.0, atol=1e-6)
     np.testing.assert_allclose(win.frequency[inner], 2.0, atol=1e-6)
-    assert win.cadence == pytest.approx(2.0)
-    expected = 2.0 * P.step_length(np.array([2.0]), 2.0, CLASSICAL.ped_step_length)[0]
+    expected = 2.0 * P.step_length(np.array([2.0]), CLASSICAL.ped_step_length)[0]
     np.testing.assert_allclose(win.forward_m[inner], expected, rtol=1e-6)
     assert not win.still.any() and not win.stairs.any()
 
