@@ -78,8 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--split", default="val", choices=("train", "val", "test"))
     ap.add_argument("--limit", type=int, default=4)
+    ap.add_argument("--variants", nargs="+", default=[f"{b}:{s}" for b, s in VARIANTS], help="backbone:sensors")
     ap.add_argument("--out", type=Path, default=None, help="output stem (default results/speed_initial_guess_<split>)")
     a = ap.parse_args(argv)
+    variants = [tuple(v.split(":")) for v in a.variants]
     single_thread()
     warnings.simplefilter("ignore")
     root = benchmark_root(DataConfig(root="protocol"))
@@ -87,12 +89,12 @@ def main(argv: list[str] | None = None) -> int:
     out = a.out or Path(f"results/speed_initial_guess_{a.split}")
     data = f"benchmark protocol ({root.name}) '{a.split}' split, first {len(files)} recordings, whole; seed of the warm-up {WARMUP_SEED}"
     warm = simulate_recording(SimConfig(duration=8.0, seed=WARMUP_SEED))
-    for backbone, sensors in VARIANTS:
+    for backbone, sensors in variants:
         estimate(warm, _spec(backbone, sensors, "chunks"))
     runs: list[dict] = []
     for path in files:
         rec = load_recording(path)
-        for backbone, sensors in VARIANTS:
+        for backbone, sensors in variants:
             for guess in GUESSES:
                 run = {"recording": path.stem, "duration_s": rec.duration, **_run(rec, backbone, sensors, guess)}
                 runs.append(run)
