@@ -6,11 +6,12 @@
 Each (variant, duration) runs in a fresh process (spawn) on a freshly simulated recording
 (default scenario, ``--seed``; never used for tuning) through ``mario_fg.pipeline.estimate``
 with the benchmark protocol (``init_from_truth=True``). A 5-s warm-up run in the same process
-keeps imports and model loading out of the timings. Stage times are CPU seconds
-(``time.process_time``): the pipeline's own stage timer is pointed at the process clock in the
-worker. x real time = recording seconds / CPU seconds (one core). Also recorded: the LM
-iterations and stop reason, peak RSS of the worker, ATE and heading RMSE of every run, so that
-no speed-up hides an accuracy loss.
+keeps imports and model loading out of the timings. Stage times are the pipeline's CPU seconds
+per stage (``Estimate.cpu_timings``, ``time.process_time``). x real time = recording seconds /
+CPU seconds (one core). A variant ``method:backbone:sensors:chained`` sets
+``GraphConfig.initial_guess``. Also recorded: the LM iterations, stop reason, QR fallback and
+initial guess, peak RSS of the worker, ATE and heading RMSE of every run (also in the plot),
+so that no speed-up hides an accuracy loss.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ import json
 import multiprocessing as mp
 import sys
 import time
-import types
 import warnings
 from pathlib import Path
 
@@ -32,15 +32,16 @@ TARGETS = {("graph-fused", 300.0): 50.0, ("classical", 1200.0): 100.0}
 """Issue 15's targets: x real time (one core) for a variant at a duration."""
 
 
-def _run(args: tuple[str, str, str, float, int]) -> dict:
-    method, backbone, sensors, duration, seed = args
+def _run(args: tuple[str, str, str, str, float, int]) -> dict:
+    method, backbone, sensors, guess, duration, seed = args
     single_thread()
     warnings.simplefilter("ignore")
     import mario_fg.pipeline as pipeline
+    from mario_fg.graph.config import GraphConfig
     from mario_fg.sim import SimConfig, simulate_recording
 
-    pipeline.time = types.SimpleNamespace(perf_counter=time.process_time)  # stage timings in CPU s
-    spec = pipeline.EstimatorSpec(method=method, sensors=sensors, backbone=backbone, init_from_truth=True)
+    graph = GraphConfig(initial_guess=guess) if guess else None
+    spec = pipeline.EstimatorSpec(method=method, sensors=sensors, backbone=backbone, init_from_truth=True, graph=graph)
     warm = simulate_recording(SimConfig(duration=5.0, seed=seed + 1000))
     pipeline.estimate(warm, spec)
     rec = simulate_recording(SimConfig(duration=duration, seed=seed))
@@ -53,12 +54,13 @@ def _run(args: tuple[str, str, str, float, int]) -> dict:
         "method": method,
         "backbone": backbone,
         "sensors": sensors,
+        "initial_guess": solver.get("initial_guess"),
         "duration_s": rec.duration,
         "seed": seed,
         "cpu_s": cpu,
         "x_real_time": rec.duration / cpu,
-        "stages_cpu_s": est.timings,
-        "stages_x_real_time": {k: (rec.duration / v if v > 0 else None) for k, v in est.timings.items()},
+        "stages_cpu_s": est.cpu_timings,
+        "stages_x_real_time": {k: (rec.duration / v if v > 0 else None) for k, v in est.cpu_timings.items()},
         "solver": solver,
         "peak_rss_mb": peak_rss_mb(),
         "ate_m": metrics["ate"],
@@ -74,14 +76,20 @@ def _plot(runs: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for variant in sorted({(r["method"], r["backbone"], r["sensors"]) for r in runs}):
-        rs = sorted((r for r in runs if (r["method"], r["backbone"], r["sensors"]) == variant), key=lambda r: r["duration_s"])
+    def key(r: dict) -> tuple:
+        return r["method"], r["backbone"], r["sensors"], r.get("initial_guess") or ""
+
+    for variant in sorted({key(r) for r in runs}):
+        rs = sorted((r for r in runs if key(r) == variant), key=lambda r: r["duration_s"])
         d = [r["duration_s"] for r in rs]
-        label = f"{variant[0]} {variant[1] if variant[0] != 'classical' else ''} +{variant[2]}".replace("  ", " ")
+        guess = f" ({variant[3]})" if variant[0] != "classical" and variant[3] else ""
+        label = f"{variant[0]} {variant[1] if variant[0] != 'classical' else ''} +{variant[2]}{guess}".replace("  ", " ")
         axes[0].plot(d, [r["cpu_s"] for r in rs], "o-", label=label)
         axes[1].plot(d, [r["x_real_time"] for r in rs], "o-", label=label)
+        for r in rs:  # each run's accuracy next to its speed
+            axes[1].annotate(f"ATE {r['ate_m']:.1f} m", (r["duration_s"], r["x_real_time"]), fontsize=7, xytext=(4, 4), textcoords="offset points")
     axes[0].set(xlabel="recording length (s)", ylabel="CPU s (one core)", title="cost growth", xscale="log", yscale="log")
-    axes[1].set(xlabel="recording length (s)", ylabel="x real time", title="speed", xscale="log")
+    axes[1].set(xlabel="recording length (s)", ylabel="x real time", title="speed (ATE per run)", xscale="log")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
@@ -94,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--durations", type=float, nargs="+", default=[60.0, 300.0])
     ap.add_argument("--seed", type=int, default=101)
-    ap.add_argument("--variants", nargs="+", default=["graph-fused:tlio:all", "classical:tlio:all"], help="method:backbone:sensors")
+    ap.add_argument("--variants", nargs="+", default=["graph-fused:tlio:all", "classical:tlio:all"], help="method:backbone:sensors[:initial_guess] (GraphConfig.initial_guess; default the config's)")
     ap.add_argument("--out", type=Path, default=Path("results/speed_benchmark.json"))
     ap.add_argument("--plot", type=Path, default=Path("results/figures/speed_growth.png"))
     a = ap.parse_args(argv)
@@ -110,16 +118,16 @@ def main(argv: list[str] | None = None) -> int:
         write_text_atomic(a.out, json.dumps(payload, indent=2) + "\n")
 
     for variant in a.variants:
-        method, backbone, sensors = variant.split(":")
+        method, backbone, sensors, *guess = variant.split(":")
         for duration in a.durations:
             with ctx.Pool(1) as pool:
-                run = pool.map(_run, [(method, backbone, sensors, duration, a.seed)])[0]
+                run = pool.map(_run, [(method, backbone, sensors, guess[0] if guess else "", duration, a.seed)])[0]
             target = TARGETS.get((method, duration))
             run["target_x"] = target
             run["target_met"] = None if target is None else run["x_real_time"] >= target
             runs.append(run)
             print(
-                f"{method} {backbone} +{sensors} {duration:g} s: {run['x_real_time']:.1f}x real time ({run['cpu_s']:.1f} CPU-s), "
+                f"{variant} {duration:g} s: {run['x_real_time']:.1f}x real time ({run['cpu_s']:.1f} CPU-s), "
                 f"ATE {run['ate_m']:.2f} m, solver {run['solver']}",
                 flush=True,
             )
