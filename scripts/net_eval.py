@@ -29,8 +29,8 @@ import torch
 
 from mario_fg.atomic import write_text_atomic
 from mario_fg.data.h5format import load_recording
-from mario_fg.eval import evaluate_trajectories
 from mario_fg.data.trajectory import ground_truth_trajectory
+from mario_fg.eval import evaluate_trajectories
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sensors import SENSOR_SETS
 from mario_fg.sim.benchmark import PROTOCOL, protocol_root
