@@ -79,7 +79,8 @@ def trajectory_figures(grid: GridResult, folder: str | Path) -> list[str]:
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         axes[0][0].set_ylabel("y (m)")
-        fig.suptitle(f"{seq.name}, first {seq.duration:g} s, top view (W, no alignment)", fontsize=9)
+        span = f"first {seq.duration:g} s" if seq.duration else "whole recording"
+        fig.suptitle(f"{seq.name}, {span}, top view (W, no alignment)", fontsize=9)
         fig.tight_layout()
         written.append(_save(fig, Path(folder) / f"ablation_trajectories_{v}.png"))
         plt.close(fig)
