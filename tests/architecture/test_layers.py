@@ -20,7 +20,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("mario_fg.train", "mario_fg.pipeline"),
     ("mario_fg.ablate",),
     ("mario_fg.commands",),
-    ("mario_fg.cli",),
+    ("mario_fg.cli", "mario_fg.__main__"),
 )
 """Lowest first. A module's layer is that of the longest entry its dotted name starts with."""
 
