@@ -41,6 +41,7 @@ import torch
 
 from mario_fg.atomic import write_report, write_text_atomic
 from mario_fg.data.h5format import load_recording
+from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.geometry import heading, rot_z
@@ -60,8 +61,7 @@ from mario_fg.graph.learned import (
 )
 from mario_fg.nets.features import RATE_HZ
 from mario_fg.nets.registry import list_models
-from mario_fg.pipeline import EstimatorSpec, estimate
-from mario_fg.sensors import READS
+from mario_fg.pipeline import EstimatorSpec, attitude_source, estimate, sensor_view
 from mario_fg.train.config import SHIPPED_DATA as DATA
 from mario_fg.train.dataset import benchmark_root, cached_streams, split_files
 
@@ -74,9 +74,11 @@ MIN_PRECISION = 0.98
 MAX_LAG_S = 5.0
 
 
-def model_attitude(name: str) -> str:
-    """The pipeline's attitude source for the model's own sensor set (``pipeline.attitude_source``)."""
-    return "orient" if "mag" in READS[model_arch(name)[1]] else "imu"
+def model_attitude(name: str, rec: Recording) -> str:
+    """The pipeline's attitude source (``pipeline.attitude_source``) for the model's own sensor set on ``rec``."""
+    arch, sensors, _ = model_arch(name)
+    spec = EstimatorSpec("network", sensors, arch)
+    return attitude_source(sensor_view(rec, spec), spec)
 
 
 def _stats(n: np.ndarray) -> dict:
@@ -229,14 +231,13 @@ def main() -> int:
     val = split_files(benchmark_root(DATA), "val")
     files, select = val[::2][: args.recordings], val[1::2][: args.select]
     command = ("python scripts/calibrate_learned.py " + " ".join(sys.argv[1:])).strip()
+    fit = [load_recording(f) for f in files]
+    ends = [keyframe_samples(keyframe_times(rec, KEYFRAME_HZ), rec) for rec in fit]
     recs: dict[str, list[tuple]] = {}
 
     def fit_recordings(source: str) -> list[tuple]:
         if source not in recs:
-            recs[source] = []
-            for f in files:
-                rec = load_recording(f)
-                recs[source].append((cached_streams(f, source, DATA.resolved_cache()), keyframe_samples(keyframe_times(rec, KEYFRAME_HZ), rec)))
+            recs[source] = [(cached_streams(f, source, DATA.resolved_cache()), e) for f, e in zip(files, ends)]
         return recs[source]
 
     names = [m for m in list_models() if model_arch(m)[0] in args.backbones and (not args.models or m in args.models)]
@@ -245,7 +246,7 @@ def main() -> int:
         ap.error(f"--models must include {', '.join(missing)} (the overlap is chosen on each backbone's base model)")
     models = {}
     for name in names:
-        source = model_attitude(name)
+        source = model_attitude(name, fit[0])
         models[name] = {**calibrate_model(name, fit_recordings(source)), "attitude": source, "command": command, "recordings": [f.name for f in files]}
         print(name, models[name]["before"], models[name]["after"], flush=True)
     selection = choose_overlap(models, select)
