@@ -13,8 +13,10 @@ What a run reads (docs/architecture.md):
   sigma). ``init_from_truth`` is the benchmark protocol (the official code's): the start state
   is the true one; the truth is then dropped before anything else runs.
 * attitude of the networks' inputs (``attitude``, default ``auto``): the IMU + magnetometer
-  orientation smoother when the set reads the magnetometer, else the primary IMU alone (gyro
-  integration with the tilt held by the accelerometer, ``nets.features.imu_attitude``). On the
+  orientation smoother when the network itself reads the magnetometer (a fused network of a set
+  with ``mag``), else the primary IMU alone (gyro integration with the tilt held by the
+  accelerometer, ``nets.features.imu_attitude``); graph-fused's Base network always gets the
+  latter, the magnetometer enters its graph as the heading factor. On the
   protocol test split that beat plain gyro integration for the Base networks
   (``scripts/attitude_sources.py``, ``results/attitude_sources.md``).
 
@@ -54,8 +56,8 @@ LEARNED_GRAPHS: dict[str, tuple[bool, bool]] = {
 BACKBONES: tuple[str, ...] = ("tlio", "airio", "ronin", "eqnio")
 SMOOTHERS: tuple[str, ...] = ("batch", "isam2", "fixed-lag")
 ATTITUDES: tuple[str, ...] = ("auto", "orient", "imu", "gyro")
-"""The networks' test-time attitude: ``auto`` (``orient`` with a magnetometer in the view, else
-``imu``), ``orient`` (IMU + magnetometer smoother), ``imu`` (gyro + accelerometer), ``gyro``."""
+"""The networks' test-time attitude: ``auto`` (``orient`` when the network reads the magnetometer,
+else ``imu``), ``orient`` (IMU + magnetometer smoother), ``imu`` (gyro + accelerometer), ``gyro``."""
 STRAPDOWN_OUTPUT_HZ = 200.0
 
 
@@ -208,10 +210,17 @@ def _shipped(name: str, spec: EstimatorSpec) -> str:
 
 
 def attitude_source(rec: Recording, spec: EstimatorSpec) -> str:
-    """The networks' test-time attitude for the sensor view ``rec`` (see :data:`ATTITUDES`)."""
+    """The networks' test-time attitude for the sensor view ``rec`` (see :data:`ATTITUDES`).
+
+    ``auto``: the orientation smoother only when the network itself reads the magnetometer (a fused
+    network of a set with ``mag``); the Base network of graph-fused gets the primary-IMU attitude it
+    was calibrated on, and the magnetometer reaches its graph through the heading factor. Feeding it
+    the smoother's attitude broke graph-fused +All on a held-out office recording (RoNIN 2.8 ->
+    47.9 m, AirIO 2.3 -> 55.7 m; +mag alone 150 m, 2.7 m on ``imu``): the smoother's tilt while
+    sitting leaks gravity into the network's inputs."""
     if spec.attitude != "auto":
         return spec.attitude
-    return "orient" if rec.mag is not None else "imu"
+    return "orient" if rec.mag is not None and spec.network_sees_sensors() else "imu"
 
 
 class Stages:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mario_fg.errors import InputError
-from mario_fg.pipeline import EstimatorSpec, estimate, sensor_view
+from mario_fg.pipeline import EstimatorSpec, attitude_source, estimate, sensor_view
 from mario_fg.sensors import SENSOR_SETS
 from mario_fg.sim import default_recording
 
@@ -55,6 +55,17 @@ def test_reads_follow_the_vocabulary():
     assert EstimatorSpec("graph-fused", "base").reads() == {"imu"}
     assert EstimatorSpec("hybrid", "all").reads() == {"imu", "imu2", "baro", "mag"}
     assert EstimatorSpec("strapdown", "all").reads() == {"imu"}
+
+
+@pytest.mark.parametrize(
+    ("method", "sensors", "source"),
+    [("graph-fused", "all", "imu"), ("graph-fused", "mag", "imu"), ("network", "all", "orient"), ("network-fused", "mag", "orient"),
+     ("hybrid", "all", "orient"), ("network", "baro", "imu"), ("network-fused", "base", "imu")],
+)
+def test_the_smoother_attitude_goes_only_to_networks_that_read_the_magnetometer(rec, method, sensors, source):
+    spec = EstimatorSpec(method, sensors, "tlio")
+    assert attitude_source(sensor_view(rec, spec), spec) == source
+    assert attitude_source(sensor_view(rec, spec), replace(spec, attitude="gyro")) == "gyro"
 
 
 def test_view_drops_unread_streams_and_truth(rec):
