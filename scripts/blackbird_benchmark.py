@@ -10,11 +10,12 @@ saved to ``MODEL_DIR/tlio-base.pt`` with ``MODEL_DIR/model.json`` (command, seed
 and reused unless ``--retrain``.
 
 Evaluation on ``val/`` (start state from Vicon, attitude at test time from gyro integration:
-there is no magnetometer): strapdown, the IMU-only graph (``classical`` base), the graph with
+there is no magnetometer): strapdown, the IMU-only graph (``classical`` base without the pedestrian model), the graph with
 the learned displacement factors (``graph.learned.add_learned_factors`` on the IMU-only
-graph) at the project's default IMU noise scale and at the scale of ``IMU_NOISE_SCALES`` with
-the lowest ATE on the selection part of ``train/`` (never on ``val/``), the same with the
-learned variance calibrated on that part (NEES scale x the library's default overlap factor),
+graph) at the project's defaults and at the IMU setting of ``SETTINGS`` (accelerometer noise
+scale x gyro-bias prior) with the lowest ATE on the selection part of ``train/`` (never on
+``val/``), the same with the learned variance calibrated on that part (NEES scale x the
+library's default overlap factor),
 the network integrated alone, and the network on Vicon attitude (an oracle that isolates the
 network's own error). Imported by ``scripts/blackbird_check.py``, which writes
 ``results/blackbird.md``; run alone it prints the evaluation JSON.
@@ -29,6 +30,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -45,7 +47,7 @@ from mario_fg.estimate.strapdown import initial_state
 from mario_fg.eval.metrics import evaluate_trajectories
 from mario_fg.geometry import wxyz_from_rotation
 from mario_fg.graph.builder import build_graph, keyframe_times
-from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.config import CLASSICAL, SENSOR_SETS, GraphConfig
 from mario_fg.graph.learned import Calibration, add_learned_factors, keyframe_samples, learned_measurements, network_streams
 from mario_fg.graph.smoother import solve_graph
 from mario_fg.nets.features import RATE_HZ, Augment, Streams, recording_streams
@@ -64,8 +66,30 @@ EPOCHS = 40
 STRIDE = 5
 """Window stride in 200 Hz samples (TLIO windows are 200 samples = 1 s)."""
 KEYFRAME_HZ = 10.0
-IMU_NOISE_SCALES = (5.0, 10.0, 20.0, 50.0, 100.0, 200.0)
-"""Candidate ``GraphConfig.imu_noise_scale`` (5 = project default), chosen on the selection part of ``train/``."""
+ACCEL_NOISE_SCALES = (5.0, 20.0, 50.0, 200.0)
+"""Candidate accelerometer noise scales (x the datasheet; the gyro stays at the project's x5): a quadrotor's
+rotors shake the accelerometer (``GraphConfig.accel_noise_factor`` = scale / 5)."""
+GYRO_BIAS_PRIORS = (0.01, 0.001)
+"""Candidate sigmas (rad/s) of the first keyframe's gyro-bias prior: the project default (a MEMS turn-on bias)
+and a gyro calibrated at boot, as flight controllers do. A loose prior lets the learned displacements turn the
+whole trajectory through a gyro bias (0.013 rad/s on ``val/``, 10.7 deg rotation RMSE)."""
+
+
+class Setting(NamedTuple):
+    """One IMU setting of the learned graph."""
+
+    accel_noise_scale: float = 5.0
+    gyro_bias_prior: float = 0.01
+
+    @property
+    def key(self) -> str:
+        return f"accel x{self.accel_noise_scale:g}, gyro bias {self.gyro_bias_prior:g} rad/s"
+
+
+SETTINGS = tuple(Setting(a, b) for b in GYRO_BIAS_PRIORS for a in ACCEL_NOISE_SCALES)
+GYRO_NOISE_SCALE = 5.0
+IMU_ONLY = replace(CLASSICAL, pedestrian=False)
+"""The classical graph without its pedestrian model (a quadrotor takes no steps): IMU preintegration alone."""
 AUGMENT = Augment(yaw_range=0.0)
 """Bias and tilt augmentation as TLIO; no yaw augmentation (inputs stay in the flight-heading frame)."""
 MODEL_FILE = "tlio-base.pt"
@@ -130,14 +154,15 @@ def nees_scale(rec: Recording, model: str) -> float:
     return float(np.mean((meas.mean - meas.truth) ** 2 / var))
 
 
-def learned_graph(rec: Recording, model: str, imu_noise_scale: float = 5.0, calibration: Calibration | None = None) -> tuple[Trajectory, int]:
+def learned_graph(rec: Recording, model: str, setting: Setting = Setting(), calibration: Calibration | None = None) -> tuple[Trajectory, int]:
     """IMU preintegration + learned displacement factors (batch solve); trajectory and factor count.
 
     Without ``calibration``: ``add_learned_factors`` (uncalibrated overlap factor: no calibration
     entry exists for this model). With it: the same measurements, variance x ``calibration``'s scale
     (the library takes calibrations from the shipped ``calibration.json`` only).
     """
-    config = GraphConfig(keyframe_hz=KEYFRAME_HZ, sensors=SENSOR_SETS["base"], imu_noise_scale=imu_noise_scale)
+    config = GraphConfig(keyframe_hz=KEYFRAME_HZ, sensors=SENSOR_SETS["base"], imu_noise_scale=GYRO_NOISE_SCALE,
+                         accel_noise_factor=setting.accel_noise_scale / GYRO_NOISE_SCALE, initial_gyro_bias_sigma=setting.gyro_bias_prior)
     start = initial_state(rec)
     cg = build_graph(rec, start, config)
     if calibration is None:
@@ -165,28 +190,29 @@ def metrics(traj: Trajectory, rec: Recording) -> dict:
 
 
 def select(model: str) -> dict:
-    """On the selection part of ``train/``: the NEES scale, and the learned graph's ATE per IMU noise
-    scale without and with that calibration; the chosen scale of each."""
+    """On the selection part of ``train/``: the NEES scale, and the learned graph's ATE per IMU setting
+    without and with that calibration; the chosen setting of each (lowest ATE)."""
     rec = crop(load_blackbird(data_root() / "blackbird" / "train"), FIT_S)
     scale = nees_scale(rec, model)
     out = {"nees_scale": scale}
     for name, cal in (("uncalibrated", None), ("calibrated", Calibration(nees_scale=scale))):
-        ate = {f"{s:g}": metrics(learned_graph(rec, model, s, cal)[0], rec)["ate"] for s in IMU_NOISE_SCALES}
-        out[name] = {"ate_m": ate, "imu_noise_scale": float(min(ate, key=ate.get))}
+        ate = {s.key: metrics(learned_graph(rec, model, s, cal)[0], rec)["ate"] for s in SETTINGS}
+        chosen = min(SETTINGS, key=lambda s: ate[s.key])
+        out[name] = {"ate_m": ate, "chosen": chosen._asdict(), "chosen_key": chosen.key}
     return out
 
 
 def evaluate(model: str, sel: dict) -> dict:
     """Metrics of every estimator on ``blackbird/val`` (see the module docstring)."""
     rec = load_blackbird(data_root() / "blackbird" / "val")
-    s_u, s_c = sel["uncalibrated"]["imu_noise_scale"], sel["calibrated"]["imu_noise_scale"]
+    s_u, s_c = (Setting(**sel[name]["chosen"]) for name in ("uncalibrated", "calibrated"))
     graph, n_factors = learned_graph(rec, model, s_u)
     runs = {
         "strapdown": estimate(rec, EstimatorSpec("strapdown", "base", init_from_truth=True)).trajectory,
-        "IMU-only graph": estimate(rec, EstimatorSpec("classical", "base", keyframe_hz=KEYFRAME_HZ, init_from_truth=True)).trajectory,
-        "graph + learned displacements (default IMU noise)": learned_graph(rec, model)[0],
-        f"graph + learned displacements (IMU noise x{s_u:g}, selected)": graph,
-        f"graph + NEES-calibrated displacements (IMU noise x{s_c:g}, selected)": learned_graph(rec, model, s_c, Calibration(nees_scale=sel["nees_scale"]))[0],
+        "IMU-only graph": estimate(rec, EstimatorSpec("classical", "base", keyframe_hz=KEYFRAME_HZ, init_from_truth=True, graph=IMU_ONLY)).trajectory,
+        "graph + learned displacements (project defaults)": learned_graph(rec, model)[0],
+        f"graph + learned displacements ({s_u.key}, selected)": graph,
+        f"graph + NEES-calibrated displacements ({s_c.key}, selected)": learned_graph(rec, model, s_c, Calibration(nees_scale=sel["nees_scale"]))[0],
         "network alone (gyro attitude)": network_trajectory(rec, model, "gyro"),
         "network alone (Vicon attitude, oracle)": oracle_network(rec, model),
     }

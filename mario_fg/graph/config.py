@@ -27,6 +27,10 @@ class GraphConfig:
     Units: Hz, s, m, m/s, rad, rad/s, m/s^2. ``imu_noise_scale`` inflates the datasheet noise
     densities for what the model leaves out: a 0.4 % scale-factor error at 1 rad/s is 4e-3
     rad/s, i.e. about 10x the white-noise density integrated over a 0.1 s keyframe interval.
+    ``accel_noise_factor`` multiplies the accelerometer's noise density and bias walk (both IMUs)
+    on top of that, the gyro's untouched: a platform that shakes the accelerometer far beyond its
+    datasheet (a quadrotor's rotors) needs a looser accelerometer, and inflating the gyro with it
+    hands the attitude to the learned factors (Blackbird: ``scripts/blackbird_benchmark.py``).
     ``align_imu2_clock`` estimates the second IMU's clock offset from the gyros first
     (``preprocess.time_offset``): a few ms of offset makes two stiff IMU factors disagree.
     ``zupt`` is off by default: a worn head is rarely still, and zero-velocity factors on head
@@ -103,6 +107,7 @@ class GraphConfig:
     sensors: frozenset[str] = field(default_factory=lambda: SENSOR_SETS["all"])
     imu_noise_scale: float = 5.0
     imu2_noise_scale: float = 5.0
+    accel_noise_factor: float = 1.0
     align_imu2_clock: bool = True
     integration_sigma: float = 1e-3
     initial_pose_sigma: tuple[float, float] = (1e-3, 1e-3)
@@ -146,6 +151,8 @@ class GraphConfig:
     ped_peak_mps2: float = 0.6
     ped_min_step_s: float = 0.25
     ped_max_step_s: float = 1.2
+    ped_max_interval_ratio: float = 1.5
+    ped_min_run_steps: int = 4
     ped_min_steps: float = 1.0
     ped_step_length: tuple[float, float] = (0.627, 0.520)
     ped_stair_rise_m: tuple[float, float] = (0.05, 0.12)

@@ -8,8 +8,12 @@ What the field uses for head- or body-worn IMUs without learning (pedestrian dea
   origin, averaged in 10 ms bins, along the up direction u_B of the gyro/accelerometer
   complementary filter (``graph.gating.up_in_body``), low-passed at ``ped_lowpass_hz``.
 * **Steps**: peaks of a_v (one per foot strike) higher than ``ped_peak_mps2`` and at least
-  ``ped_min_step_s`` apart. The step count over a window is the piecewise-linear step phase
-  (one step per peak interval; intervals over ``ped_max_step_s`` count as no walking).
+  ``ped_min_step_s`` apart, kept only in runs of at least ``ped_min_run_steps`` with a steady
+  cadence (each step interval at most ``ped_max_step_s`` and within a factor
+  ``ped_max_interval_ratio`` of the previous one): gait is periodic, other motion's peaks are
+  not (a quadrotor's isolated peaks 1-3 s apart had made the IMU-only graph 421 m instead of
+  69 m on Blackbird). The step count over a window is the piecewise-linear step phase (one
+  step per peak interval; intervals over ``ped_max_step_s`` count as no walking).
 * **Step length** L = L0 (f / F_REF)^alpha (m), f the local step frequency (steps/s): longer
   steps come with faster cadence. ``ped_step_length`` = (L0, alpha), fitted by
   ``fit_step_length`` on recordings never used for testing. Scaling by the recording's own
@@ -111,9 +115,33 @@ def pedestrian_signals(imu: ImuStream, config: GraphConfig) -> PedestrianSignals
         b, a = butter(2, np.asarray(config.ped_direction_band_hz) / (0.5 * RATE_HZ), "band")
         a_h = filtfilt(b, a, a_h, axis=0)
     peaks, _ = find_peaks(a_v, height=config.ped_peak_mps2, distance=max(int(round(config.ped_min_step_s * RATE_HZ)), 1))
+    steps = regular_steps(t[peaks], config.ped_max_step_s, config.ped_max_interval_ratio, config.ped_min_run_steps)
     return PedestrianSignals(
-        t=t, a_v=a_v, f_norm=np.linalg.norm(f, axis=1), w_norm=np.linalg.norm(w, axis=1), yaw=yaw, a_h=a_h, steps=t[peaks]
+        t=t, a_v=a_v, f_norm=np.linalg.norm(f, axis=1), w_norm=np.linalg.norm(w, axis=1), yaw=yaw, a_h=a_h, steps=steps
     )
+
+
+def regular_steps(peaks: np.ndarray, max_step_s: float, max_ratio: float, min_run: int) -> np.ndarray:
+    """The peak times (s) that lie in runs of at least ``min_run`` peaks with a steady cadence: every
+    interval of the run at most ``max_step_s`` and within a factor ``max_ratio`` of the one before."""
+    if min_run <= 1 or len(peaks) == 0:
+        return peaks
+    dt = np.diff(peaks)
+    ok = dt <= max_step_s
+    steady = ok[1:] & ok[:-1] & (np.maximum(dt[1:], dt[:-1]) <= max_ratio * np.minimum(dt[1:], dt[:-1]))
+    keep = np.zeros(len(peaks), dtype=bool)
+    start = 0
+    while start < len(dt):
+        if not ok[start]:
+            start += 1
+            continue
+        end = start
+        while end + 1 < len(dt) and steady[end]:
+            end += 1
+        if end - start + 2 >= min_run:
+            keep[start : end + 2] = True
+        start = end + 1
+    return peaks[keep]
 
 
 def step_phase(steps: np.ndarray, t: np.ndarray, max_step_s: float) -> np.ndarray:

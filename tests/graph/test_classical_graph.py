@@ -14,7 +14,7 @@ from synthetic import kinematic_recording
 from factors.mag_field import mag_field_residual
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
-from mario_fg.graph.builder import interval_measurements
+from mario_fg.graph.builder import imu_params, interval_measurements
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.smoother import solve_batch
 
@@ -124,3 +124,12 @@ def test_imu_rate_output_follows_truth_between_keyframes():
     # at keyframe times the dense trajectory is the keyframe solution
     at_kf = np.searchsorted(dense.t, sol.trajectory.t)
     np.testing.assert_allclose(dense.p[at_kf], sol.trajectory.p, atol=1e-9)
+
+
+def test_accel_noise_factor_loosens_the_accelerometer_only(noisy):
+    base = imu_params(noisy.imu, 5.0, GraphConfig())
+    loose = imu_params(noisy.imu, 5.0, GraphConfig(accel_noise_factor=4.0))
+    np.testing.assert_allclose(loose.getAccelerometerCovariance(), 16.0 * base.getAccelerometerCovariance())
+    np.testing.assert_allclose(loose.getBiasAccCovariance(), 16.0 * base.getBiasAccCovariance())
+    np.testing.assert_array_equal(loose.getGyroscopeCovariance(), base.getGyroscopeCovariance())
+    np.testing.assert_array_equal(loose.getBiasOmegaCovariance(), base.getBiasOmegaCovariance())

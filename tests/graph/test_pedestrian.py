@@ -25,6 +25,17 @@ def test_step_phase_counts_steps_and_stays_flat_over_pauses():
     np.testing.assert_allclose(P.step_frequency(steps, np.array([0.5, 10.0]), 1.2), [2.0, 0.0])
 
 
+def test_only_steady_runs_of_peaks_count_as_steps():
+    walk = 10.0 + 0.5 * np.arange(6)  # six steps at 2 steps/s
+    isolated = np.array([1.0, 2.9, 5.8])  # a quadrotor's peaks: too far apart
+    irregular = np.array([20.0, 20.3, 21.2, 21.4])  # intervals 0.3, 0.9, 0.2 s: no cadence
+    short = np.array([30.0, 30.5, 31.0])  # three steps: under the run of four
+    peaks = np.sort(np.r_[walk, isolated, irregular, short])
+    np.testing.assert_array_equal(P.regular_steps(peaks, 1.2, 1.5, 4), walk)
+    np.testing.assert_array_equal(P.regular_steps(peaks, 1.2, 1.5, 3), np.r_[walk, short])
+    np.testing.assert_array_equal(P.regular_steps(peaks, 1.2, 1.5, 1), peaks)
+
+
 def test_step_length_model_and_its_fit_recover_known_parameters():
     params = (0.65, 0.8)
     np.testing.assert_allclose(P.step_length(np.array([P.F_REF, 0.0]), params), [0.65, 0.0])
