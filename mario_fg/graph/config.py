@@ -38,11 +38,13 @@ class GraphConfig:
     conflict and made the estimate worse; the gait cues of the pose prior replace it.
     ``max_iterations`` / ``rel_tol`` bound each Levenberg-Marquardt solve (``mario_fg.solver``):
     on IMU graphs the error falls by > 90 % in the first few iterations, then crawls (< 0.5 %
-    per iteration) along poorly observable directions. Learned graphs gave the same ATE at
-    0.1 % and 1e-6 (and a 30 s one took 85 iterations at 0.01 %), so the default stops at
-    0.1 %. The classical graph needs more: stopping at 0.1 % left +all on a 90 s walk at
-    heading RMSE 3.2 deg (rotation 9.8 deg), 0.01 % reached 1.7 / 6.1 deg, 1e-7 1.6 / 5.5 deg;
-    ``CLASSICAL`` holds its settings. ``max_iterations`` is only a safety cap: the solves run
+    per iteration) along poorly observable directions, and heading is one of them: the
+    magnetometer's azimuth psi0 and the heading settle last. On a held-out 5-min office
+    recording graph-fused EqNIO +all reached heading RMSE 13.1 / 4.2 / 1.0 / 0.56 / 0.47 / 0.43
+    deg at rel_tol 1e-3 / 1e-4 / 1e-5 / 1e-6 / 1e-7 / 1e-9 (10 / 19 / 26 / 28 / 29 / 31
+    iterations), TLIO +all 5.0 deg at 1e-3 and 0.63 at 1e-5, so the learned graphs stop at
+    1e-6. The classical graph (``CLASSICAL``) stops at 1e-4: on a 90 s walk +all was at heading
+    RMSE 3.2 deg (rotation 9.8 deg) at 1e-3, 1.7 / 6.1 deg at 1e-4, 1.6 / 5.5 deg at 1e-7. ``max_iterations`` is only a safety cap: the solves run
     to ``rel_tol`` (a cap of 30 / 100 stopped 5-min graphs early); one that reaches the cap
     warns, and ``GraphSolution.solver`` reports the iterations used.
     ``baro_bias_rw`` (m/sqrt(s)): the simulated barometer's weather walk is 0.1 Pa/sqrt(s) =
@@ -175,7 +177,7 @@ class GraphConfig:
     chunk_s: float = 5.0
     initial_guess: str = "chunks"
     max_iterations: int = 300
-    rel_tol: float = 1e-3
+    rel_tol: float = 1e-6
 
     def without_protection(self, *names: str) -> GraphConfig:
         """This config with the named fault protections (``PROTECTIONS``; all when none named) off."""
