@@ -25,6 +25,8 @@ from mario_fg.graph.config import CLASSICAL
 from mario_fg.train.dataset import DataConfig, benchmark_root, split_files
 
 FIELDS = ("steps", "frequency", "still", "stairs", "direction", "forward_m")
+FALSE_STEP_M = 0.15
+"""A window with steps whose true horizontal motion is below this (m) counts as a phantom step."""
 
 
 def windows(path, config) -> dict[str, np.ndarray]:
@@ -41,6 +43,15 @@ def windows(path, config) -> dict[str, np.ndarray]:
     return {**{k: getattr(win, k) for k in FIELDS}, "d": d, "rec": np.full(len(i), path.stem)}
 
 
+def false_steps(W: dict[str, np.ndarray]) -> dict:
+    """Phantom and missed steps of the windows ``W`` (steps, true displacement d, model distance forward_m)."""
+    dist = np.linalg.norm(W["d"][:, :2], axis=1)
+    false, walking = (W["steps"] > 0) & (dist < FALSE_STEP_M), dist > 0.5
+    return {"false_step_windows": int(false.sum()), "false_step_model_m": float(W["forward_m"][false].sum()),
+            "walking_windows": int(walking.sum()), "walking_windows_without_steps": int((walking & (W["steps"] == 0)).sum()),
+            "walking_model_m": float(W["forward_m"][walking].sum()), "walking_true_m": float(dist[walking].sum())}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", default="train", choices=("train", "val"))
@@ -51,6 +62,7 @@ def main() -> None:
     root = benchmark_root(DataConfig(root="protocol"))
     files = split_files(root, a.split)[: a.limit or None]
     parts = [windows(f, CLASSICAL) for f in files]
+    unfiltered = [windows(f, replace(CLASSICAL, ped_min_run_steps=1)) for f in files]
     W = {k: np.concatenate([w[k] for w in parts]) for k in parts[0]}
     N, F, d = W["steps"], W["frequency"], W["d"]
     dist = np.linalg.norm(d[:, :2], axis=1)
@@ -97,6 +109,7 @@ def main() -> None:
         "still_windows": int(S.sum()),
         "still_true_distance_p50_p98_max_m": [float(np.median(dist[S])), float(np.percentile(dist[S], 98)), float(dist[S].max())] if S.any() else None,
         "missed_motion_windows": int(((~walk) & (~S) & (dist > 0.3)).sum()),
+        "steady_cadence_filter": {"on": false_steps(W), "off": false_steps({k: np.concatenate([w[k] for w in unfiltered]) for k in ("steps", "d", "forward_m")})},
     }
     mode = "scored with GraphConfig's step length and tread" if a.check else "fitted"
     data = f"benchmark protocol ({root.name}) '{a.split}' split, {len(files)} recordings (300 s each); primary IMU + barometer"
@@ -125,6 +138,10 @@ def main() -> None:
         f"* still windows: {fig['still_windows']}; true distance median / 98th pct / max "
         + (" / ".join(f"{x:.3f}" for x in fig["still_true_distance_p50_p98_max_m"]) + " m" if S.any() else "none"),
         f"* windows without steps or stillness that moved > 0.3 m (no factor): {fig['missed_motion_windows']}",
+        *(f"* steady-cadence step filter {k} (`ped_min_run_steps` {CLASSICAL.ped_min_run_steps if k == 'on' else 1}): windows with steps but "
+          f"< {FALSE_STEP_M:g} m of true motion {v['false_step_windows']} (model distance {v['false_step_model_m']:.1f} m); walking windows "
+          f"(> 0.5 m) without steps {v['walking_windows_without_steps']} of {v['walking_windows']}, model / true distance on them "
+          f"{v['walking_model_m']:.0f} / {v['walking_true_m']:.0f} m" for k, v in fig["steady_cadence_filter"].items()),
     ]
     write_report(a.out, payload, "\n".join(lines) + "\n")
     print("\n".join(lines))
