@@ -15,9 +15,9 @@ Per shipped backbone model (``list_models()``): the measurement at every keyfram
 covariance ("before"), the fitted NEES scale and NEES/coverage with the scaled covariance
 ("after"). Overlap handling: the integrated autocorrelation time tau of the whitened errors of
 consecutive keyframes, summed over the lags of one input window (``window``) or up to
-``MAX_LAG_S`` (``full``), or none; per backbone the candidate with the lowest mean graph-fused
-Base ATE (``mario_fg.pipeline.estimate``, benchmark protocol start) on the selection recordings is
-kept for all the backbone's models.
+``MAX_LAG_S`` (``full``), or none; per backbone, among the candidates within 5 % of the lowest mean graph-fused
+Base ATE (``mario_fg.pipeline.estimate``, benchmark protocol start) on the selection recordings, the
+one with the longest correlation time is kept for all the backbone's models (``pick_overlap``).
 Gait cues (``mario_fg.graph.gait``, PoseNet on the ``imu`` attitude, that of +Pose): the largest
 stillness threshold whose detections are at least ``MIN_PRECISION`` truly still (head speed below
 ``STILL_SPEED`` over the window), the zero-velocity sigma (RMS true velocity where detected),
@@ -72,6 +72,8 @@ MIN_SKILL = 0.1
 MIN_PRECISION = 0.98
 """A false stillness (zero velocity while walking) costs far more than a missed one."""
 MAX_LAG_S = 5.0
+OVERLAP_ATE_TIE = 0.05
+"""Overlap candidates whose mean selection ATE is within this fraction of the best count as tied."""
 
 
 def model_attitude(name: str, rec: Recording) -> str:
@@ -128,8 +130,18 @@ def choose_overlap(models: dict, files: list[Path]) -> dict[str, dict]:
                 per = [float(evaluate_trajectories(estimate(r, spec).trajectory, gt).metrics["ate"]) for r, gt in zip(recs, gts)]
                 ates[label] = float(np.mean(per))
                 print(backbone, label, [round(a, 2) for a in per], flush=True)
-            choice[backbone] = {"ate": ates, "chosen": min(ates, key=ates.get)}
+            choice[backbone] = {"ate": ates, "chosen": pick_overlap(ates, entry["overlap_candidates_s"])}
     return choice
+
+
+def pick_overlap(ates: dict[str, float], taus: dict[str, float]) -> str:
+    """Among the candidates within ``OVERLAP_ATE_TIE`` of the lowest ATE, the one with the longest
+    correlation time (the most conservative noise; ties: the first listed). Two selection recordings
+    cannot tell candidates apart by a few per cent: RoNIN Base gave none / window / full 7.44 / 7.72 /
+    7.47 m, and plain argmin would treat overlapping windows as independent on a 0.4 % difference."""
+    best = min(ates.values())
+    close = [k for k in ates if ates[k] <= (1.0 + OVERLAP_ATE_TIE) * best]
+    return max(close, key=lambda k: (taus[k], -list(ates).index(k)))
 
 
 def calibrate_gait(recs: list[tuple]) -> dict:
@@ -186,7 +198,7 @@ def _report(cal: dict) -> str:
         "\"after\" uses the fitted NEES scale; the graph's variance scale also multiplies by the overlap factor",
         "max(1, tau x keyframe_hz), tau the integrated autocorrelation time of the whitened errors: `none` (tau = 0),",
         "`window` (autocorrelation summed over the lags within one input window) or `full` (up to "
-        f"{MAX_LAG_S:g} s), chosen per backbone by graph ATE (below).",
+        f"{MAX_LAG_S:g} s), chosen per backbone by graph ATE (below; within {100 * OVERLAP_ATE_TIE:g} % of the best, the longest tau).",
         "",
         "| model | attitude | factor | n | rmse x/y/z | NEES/d before | 1/2/3-sigma before | NEES scale | tau window / full (s) | overlap | var. scale @10 Hz | NEES/d after | 1/2/3-sigma after |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
