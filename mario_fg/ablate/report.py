@@ -231,6 +231,38 @@ def sequence_table(record: dict) -> list[str]:
     return lines
 
 
+def per_recording_tables(record: dict) -> list[str]:
+    """Per variant with Base and +All: each sequence's ATE Base -> +All per backbone, how many sequences +All
+    improves and the median change (one diverged sequence dominates a mean), then the jobs' solver warnings."""
+    names = [s["name"] for s in record["sequences"]]
+    jobs = record["jobs"]
+    lines: list[str] = []
+    for v, per_b in record["cells"]["table1"].items():
+        pairs = {b: (jobs[c["base"]["job"]], jobs[c["all"]["job"]]) for b, c in per_b.items() if "base" in c and "all" in c}
+        if not pairs:
+            continue
+        lines += [f"## Per recording: {v} +All against Base (ATE m)", "", "| sequence | " + " | ".join(pairs) + " |", "|---" * (len(pairs) + 1) + "|"]
+        changes: dict[str, list[float]] = {b: [] for b in pairs}
+        for i, name in enumerate(names):
+            row = []
+            for b, (jb, ja) in pairs.items():
+                rb, ra = jb["per_sequence"][i], ja["per_sequence"][i]
+                if rb.get("status") == "ok" and ra.get("status") == "ok":
+                    ab, aa = rb["metrics"]["ate"], ra["metrics"]["ate"]
+                    changes[b].append(100.0 * (aa / ab - 1.0))
+                    row.append(f"{ab:.2f} -> {aa:.2f} ({changes[b][-1]:+.0f} %)")
+                else:
+                    row.append("-")
+            lines.append(f"| {name} | " + " | ".join(row) + " |")
+        lines.append("| +All better on | " + " | ".join(f"{sum(c < 0 for c in changes[b])} of {len(changes[b])}" for b in pairs) + " |")
+        lines.append("| median change | " + " | ".join(f"{np.median(changes[b]):+.0f} %" if changes[b] else "-" for b in pairs) + " |")
+        lines.append("")
+        warned = [(jobs[c["job"]]["job"], w) for cells in per_b.values() for c in cells.values() for w in jobs[c["job"]]["warnings"]]
+        if warned:
+            lines += [f"Warnings of {v} cells: " + "; ".join(f"{j['backbone']} {SENSOR_LABEL.get(j['sensors'], j['sensors'])}: {w}" for j, w in warned) + ".", ""]
+    return lines
+
+
 def markdown(record: dict, figures: list[str]) -> str:
     """The report: findings first, then the setup, Table 1 per variant, the pose-prior and the fusion / gravity tables."""
     cells, cfg, timing = record["cells"], record["config"], record["timing"]
@@ -254,8 +286,9 @@ def markdown(record: dict, figures: list[str]) -> str:
         "",
         f"Graphs: keyframes at {cfg['keyframe_hz']:g} Hz. Metrics: no alignment (the estimate starts at the true initial state);",
         "mean ± std (ddof 0) over the sequences; RTE = mean over windows (paper text); drift = end-point error / path length.",
-        "Attitude at test time (never ground truth): the orientation smoother when the sensor set reads the magnetometer, else",
-        "gyro + accelerometer (`mario_fg.pipeline.attitude_source`). Weights: `mario_fg/weights/` (files and",
+        "Attitude of the networks' inputs (never ground truth): the orientation smoother when the network itself reads the",
+        "magnetometer (a fused network of a set with `mag`), else gyro + accelerometer, which graph-fused's Base network always",
+        "gets (`mario_fg.pipeline.attitude_source`). Weights: `mario_fg/weights/` (files and",
         "`index.json` entries listed in the JSON record under `weights`, with sha1 and calibration entries per job).",
         f"Cost: {timing['tasks_ok']} of {timing['tasks']} sequence-cells ran; their CPU time sums to {timing['cpu_s_all_ok_tasks']:.0f} s "
         f"({timing['cpu_s_all_ok_tasks'] / 2 / 60:.1f} min on 2 idle cores) for {timing['recording_s_all_ok_tasks']:.0f} s of recording; "
@@ -274,6 +307,7 @@ def markdown(record: dict, figures: list[str]) -> str:
                 extra = _change(_ate(c), base) if s != "base" else ""
                 lines.append(_metric_row(f"{b} {SENSOR_LABEL.get(s, s)}{shared}", c, extra))
         lines.append("")
+    lines += per_recording_tables(record)
     lines += ["## Pose prior: Base vs +Pose", "", "| backbone | variant | ATE Base m | ATE +Pose m | change | RTE-5s Base m | RTE-5s +Pose m |", "|---|---|---|---|---|---|---|"]
     for v, per_b in cells["table1"].items():
         for b, per_s in per_b.items():
