@@ -62,9 +62,13 @@ class GraphConfig:
     TLIO +all 90 s: 24.8 -> 2.9 deg, 8.7 -> 4.6 m). It had been on because psi0, the hard iron
     and the gyro bias traded against each other when the solves stopped early.
 
-    ``initial_guess``: where a learned graph's solve starts, ``chunks`` (chunk-wise solves of
-    ``chunk_s``, ``graph.smoother``) or ``chained`` (the network's trajectory chained at the
-    attitude estimate, ``graph.chained``; the classical graph always starts from chunks).
+    ``initial_guess``: where a learned graph's solve starts, ``chained`` (default: the network's
+    trajectory chained at the attitude estimate, ``graph.chained``) or ``chunks`` (chunk-wise
+    solves of ``chunk_s``, ``graph.smoother``; the classical graph always starts from chunks).
+    Solved to 1e-6, both reach the same answer where both converge (the 80 graph-fused cells of
+    the protocol ablation: ATE within a few per cent per recording), chained at 2-10x less CPU,
+    and the chunks put psi0 in a wrong basin on one (AirIO +all subj016: 68979 m at the
+    iteration cap against 6.9 m; TLIO / RoNIN Base there 58.6 / 39.2 m against 12.8 / 11.4 m).
 
     ``learned_vertical_with_baro``: keep the learned factors' vertical component when the
     barometer is in the graph (off: the barometer governs the vertical, ``graph.learned``).
@@ -175,7 +179,7 @@ class GraphConfig:
     attitude_prior_sigma_deg: float = 3.0
     attitude_prior_every_s: float = 1.0
     chunk_s: float = 5.0
-    initial_guess: str = "chunks"
+    initial_guess: str = "chained"
     max_iterations: int = 300
     rel_tol: float = 1e-6
 
