@@ -15,8 +15,10 @@ def test_index_matches_files_and_size() -> None:
     index = shipped_index()
     files = sorted(p.name for p in WEIGHTS_DIR.glob("*.pt"))
     assert files == sorted(r["file"] for r in index.values())
-    # 28 models (6 sensor sets x 4 backbones, PoseNet, 3 fusion/gravity ablations), ~0.4 MB each
-    assert sum((WEIGHTS_DIR / f).stat().st_size for f in files) < 15e6
+    # 33 models (6 sensor sets x 4 backbones, 4 equal-budget Base controls "-base-ft", 2 PoseNets,
+    # 3 fusion/gravity ablations), ~0.5 MB each
+    assert len(files) <= 33
+    assert sum((WEIGHTS_DIR / f).stat().st_size for f in files) < 17e6
     for rec in index.values():
         assert {"command", "seed", "data", "validation"} <= set(rec)
 
