@@ -29,9 +29,14 @@ FALSE_STEP_M = 0.15
 """A window with steps whose true horizontal motion is below this (m) counts as a phantom step."""
 
 
-def windows(path, config) -> dict[str, np.ndarray]:
-    """The pedestrian windows of one recording and their true displacements ``d`` (K,3) in H_i (m)."""
+def windows(path, configs) -> list[dict[str, np.ndarray]]:
+    """Per config of ``configs``: the pedestrian windows of one recording (loaded once) and their true
+    displacements ``d`` (K,3) in H_i (m)."""
     rec = load_recording(path)
+    return [_windows(rec, path.stem, config) for config in configs]
+
+
+def _windows(rec, name: str, config) -> dict[str, np.ndarray]:
     kf = keyframe_times(rec, config.keyframe_hz)
     win = P.pedestrian_windows(rec.imu, kf, config, rec.baro)
     gt = rec.ground_truth
@@ -40,7 +45,7 @@ def windows(path, config) -> dict[str, np.ndarray]:
     p = lambda t: np.column_stack([np.interp(t, gt.t, gt.p[:, k]) for k in range(3)])  # noqa: E731
     R_i = rotation_from_wxyz(gt.q[np.clip(np.searchsorted(gt.t, kf[i]), 0, len(gt.t) - 1)]).as_matrix()
     d = np.einsum("kji,kj->ki", rot_z(heading(R_i)), p(kf[j]) - p(kf[i]))
-    return {**{k: getattr(win, k) for k in FIELDS}, "d": d, "rec": np.full(len(i), path.stem)}
+    return {**{k: getattr(win, k) for k in FIELDS}, "d": d, "rec": np.full(len(i), name)}
 
 
 def false_steps(W: dict[str, np.ndarray]) -> dict:
@@ -61,8 +66,7 @@ def main() -> None:
     a = parser.parse_args()
     root = benchmark_root(DataConfig(root="protocol"))
     files = split_files(root, a.split)[: a.limit or None]
-    parts = [windows(f, CLASSICAL) for f in files]
-    unfiltered = [windows(f, replace(CLASSICAL, ped_min_run_steps=1)) for f in files]
+    parts, unfiltered = zip(*(windows(f, (CLASSICAL, replace(CLASSICAL, ped_min_run_steps=1))) for f in files))
     W = {k: np.concatenate([w[k] for w in parts]) for k in parts[0]}
     N, F, d = W["steps"], W["frequency"], W["d"]
     dist = np.linalg.norm(d[:, :2], axis=1)
