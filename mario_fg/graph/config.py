@@ -44,9 +44,10 @@ class GraphConfig:
     deg at rel_tol 1e-3 / 1e-4 / 1e-5 / 1e-6 / 1e-7 / 1e-9 (10 / 19 / 26 / 28 / 29 / 31
     iterations), TLIO +all 5.0 deg at 1e-3 and 0.63 at 1e-5, so the learned graphs stop at
     1e-6. The classical graph (``CLASSICAL``) stops at 1e-4: on a 90 s walk +all was at heading
-    RMSE 3.2 deg (rotation 9.8 deg) at 1e-3, 1.7 / 6.1 deg at 1e-4, 1.6 / 5.5 deg at 1e-7. ``max_iterations`` is only a safety cap: the solves run
-    to ``rel_tol`` (a cap of 30 / 100 stopped 5-min graphs early); one that reaches the cap
-    warns, and ``GraphSolution.solver`` reports the iterations used.
+    RMSE 3.2 deg (rotation 9.8 deg) at 1e-3, 1.7 / 6.1 deg at 1e-4, 1.6 / 5.5 deg at 1e-7.
+    ``max_iterations`` is only a safety cap: the solves run to ``rel_tol`` (a cap of 30 / 100
+    stopped 5-min graphs early); one that reaches the cap warns, and ``GraphSolution.solver``
+    reports the iterations used.
     ``baro_bias_rw`` (m/sqrt(s)): the simulated barometer's weather walk is 0.1 Pa/sqrt(s) =
     0.008 m/sqrt(s), its random door / HVAC steps (2 Pa at 0.3 per minute) add about
     0.012 m/sqrt(s); 0.02 covers both (0.05 let the graph move the bias by tens of metres).
@@ -65,8 +66,8 @@ class GraphConfig:
     ``initial_guess``: where a learned graph's solve starts, ``chained`` (default: the network's
     trajectory chained at the attitude estimate, ``graph.chained``) or ``chunks`` (chunk-wise
     solves of ``chunk_s``, ``graph.smoother``; the classical graph always starts from chunks).
-    Solved to 1e-6, both reach the same answer where both converge (the 80 graph-fused cells of
-    the protocol ablation: ATE within a few per cent per recording), chained at 2-10x less CPU,
+    Solved to 1e-6, both reach the same answer where both converge (51 graph-fused cells of the
+    protocol ablation compared: ATE within a few per cent per recording), chained at 2-10x less CPU,
     and the chunks put psi0 in a wrong basin on one (AirIO +all subj016: 68979 m at the
     iteration cap against 6.9 m; TLIO / RoNIN Base there 58.6 / 39.2 m against 12.8 / 11.4 m).
 
