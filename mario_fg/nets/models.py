@@ -233,8 +233,12 @@ BACKBONES: dict[str, type[nn.Module]] = {"tlio": TLIOBackbone, "eqnio": TLIOBack
 
 # ------------------------------------------------------------------------------------ fusion
 GATE_SCALE = 10.0
-"""Scale of the gated fusion's raw gate: Adam moves a parameter by about the learning rate per step, so
-an unscaled gate opened only to ~0.01 in two epochs of fine-tuning at 3e-4 (TLIO +sec-imu, +baro)."""
+"""Scale of the gated fusion's raw gate (fused channels times ``GATE_SCALE * gate``); the gate starts
+open at ``1 / GATE_SCALE``. It started closed (0) until the networks trained from Base showed that a
+closed gate stays closed: its only gradient is the correlation of still-random fused features with
+the error (RoNIN +All: raw gate at most 0.003 after training, +All no better than Base trained as
+long). Identity at the start now comes from the backbone's zeroed weights on the fused channels
+(:func:`init_from_base`), whose gradient is the error times the fused features (a zero convolution)."""
 
 
 class FusionInput(nn.Module):
@@ -243,8 +247,8 @@ class FusionInput(nn.Module):
     ``gated`` (default): the primary-IMU channels pass through unchanged (a residual path: the
     backbone sees exactly Base's input) and ``fused_width`` extra channels, a causal CNN per stream,
     per-step concatenation and a 2-layer per-step MLP, are appended after a per-channel gate
-    initialised to 0. At initialisation the model is its Base (with Base's weights,
-    :func:`init_from_base`, the outputs are identical), so the extra inputs can only be learned in.
+    (``GATE_SCALE``). Started from Base's weights (:func:`init_from_base`) the backbone's weights on
+    the fused channels are zero, so the outputs equal Base's and the extra inputs are learned in.
     ``mid`` (the paper's): the same encoders and MLP without the residual path or gate (the
     backbone sees only the MLP's output). ``early``: raw channels concatenated (ablation).
     ``xattn``: as ``mid``, plus cross-attention with pose features as queries and primary-IMU
@@ -271,7 +275,7 @@ class FusionInput(nn.Module):
             self.mlp = nn.Sequential(nn.Conv1d(n_in, fused_width, 1), nn.GELU(), nn.Conv1d(fused_width, fused_width, 1))
             self.out_channels = fused_width
             if self.fusion == "gated":
-                self.gate = nn.Parameter(torch.zeros(fused_width, 1))
+                self.gate = nn.Parameter(torch.full((fused_width, 1), 1.0 / GATE_SCALE))
                 """Raw gate; the fused channels are scaled by ``GATE_SCALE * gate``."""
                 self.out_channels = channels[streams[0]] + fused_width
 
@@ -400,8 +404,8 @@ def init_from_base(model: nn.Module, base_state: dict[str, torch.Tensor]) -> lis
 
     Parameters with equal shapes are copied; the backbone's first layer, which has more input
     channels with gated fusion, gets Base's weights on the primary-IMU channels (the first ones)
-    and keeps its initial weights on the gated channels. With the gate at 0 the model's outputs
-    then equal Base's. Returns the copied parameter names.
+    and zero on the fused channels, so the model's outputs equal Base's while the fused
+    channels' weights still get a gradient. Returns the copied parameter names.
     """
     own = model.state_dict()
     copied = []
@@ -413,7 +417,7 @@ def init_from_base(model: nn.Module, base_state: dict[str, torch.Tensor]) -> lis
         if tgt.shape == v.shape:
             own[key] = v.clone()
         elif tgt.dim() == v.dim() and tgt.dim() >= 2 and tgt.shape[0] == v.shape[0] and tgt.shape[2:] == v.shape[2:] and tgt.shape[1] > v.shape[1]:
-            own[key] = tgt.clone()
+            own[key] = torch.zeros_like(tgt)
             own[key][:, : v.shape[1]] = v
         else:
             continue

@@ -28,11 +28,23 @@ def test_gated_fusion_equals_base_at_init(arch: str, sensors: str) -> None:
     out_b, out_f = base({"imu": x["imu"]}), fused(x)
     assert torch.allclose(out_b["mean"], out_f["mean"], atol=1e-6)
     assert torch.allclose(out_b["logstd"], out_f["logstd"], atol=1e-6)
-    # the gate opens under training: it gets a gradient, so the extra inputs can be learned in
+    # the extra inputs are learned in: the zeroed weights on the fused channels get a gradient at
+    # once, and after one step the fusion encoders do too
     fused.train()
-    fused(x)["mean"].square().sum().backward()
     inner = fused.inner if arch == "eqnio" else fused
-    assert inner.inputs.gate.grad.abs().sum() > 0
+    opt = torch.optim.SGD(fused.parameters(), lr=0.1)
+    fused(x)["mean"].square().sum().backward()
+    assert all(p.grad is None or p.grad.abs().sum() == 0 for p in inner.inputs.encoders.parameters())
+    own = fused.state_dict()
+    base_shapes = {k if k in own else k.replace("backbone.", "inner.backbone.", 1): v.shape for k, v in base.state_dict().items()}
+    widened = {n: p for n, p in fused.named_parameters() if n in base_shapes and p.shape != base_shapes[n]}
+    assert len(widened) == 1
+    (name, w), = widened.items()
+    assert torch.all(w[:, base_shapes[name][1] :] == 0) and w.grad[:, base_shapes[name][1] :].abs().sum() > 0
+    opt.step()
+    opt.zero_grad()
+    fused(x)["mean"].square().sum().backward()
+    assert sum(p.grad.abs().sum() for p in inner.inputs.encoders.parameters() if p.grad is not None) > 0
 
 
 def test_gated_fusion_without_base_weights_changes_output() -> None:
