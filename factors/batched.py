@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 
 import gtsam
 import numpy as np
@@ -80,6 +81,8 @@ class _Family:
     consts: list = field(default_factory=list)
     sqrt_info: list[np.ndarray] = field(default_factory=list)
     kernels: list = field(default_factory=list)
+    remake: list[Callable[[float], gtsam.NonlinearFactor] | None] = field(default_factory=list)
+    """Per row, the factor's constructor given a new 1-D sigma (families with a scalar sigma)."""
 
 
 def _displacement(states: list, meas: np.ndarray, _consts) -> tuple:
@@ -155,6 +158,7 @@ class FactorBatches:
         robust,
         robust_k,
         sqrt_info: np.ndarray | None = None,
+        remake: Callable[[float], gtsam.NonlinearFactor] | None = None,
     ) -> int:
         fam = self._families[family]
         if sqrt_info is None:
@@ -169,6 +173,7 @@ class FactorBatches:
         fam.consts.append(consts)
         fam.sqrt_info.append(sqrt_info)
         fam.kernels.append(_kernel(robust, robust_k))
+        fam.remake.append(remake)
         return index
 
     def displacement(self, graph, pose_i_key: int, pose_j_key: int, d_hat, cov, robust: RobustKernel = None, robust_k=None) -> int:
@@ -196,16 +201,19 @@ class FactorBatches:
         self, graph, pose_key: int, psi0_key: int, psi_meas: float, sigma: float, robust: RobustKernel = None, robust_k=None
     ) -> int:
         """``factors.mag_yaw_factor`` (rad), added to ``graph``; returns its index."""
-        factor = mag_yaw_factor(pose_key, psi0_key, psi_meas, sigma, robust, robust_k)
-        return self._record("mag_yaw", graph, factor, (pose_key, psi0_key), float(psi_meas), None, robust, robust_k)
+        remake = partial(mag_yaw_factor, pose_key, psi0_key, psi_meas, robust=robust, robust_k=robust_k)
+        factor = remake(sigma)
+        return self._record("mag_yaw", graph, factor, (pose_key, psi0_key), float(psi_meas), None, robust, robust_k, remake=remake)
 
     def mag_field_heading(
         self, graph, pose_key: int, psi0_key: int, hard_iron_key: int, m_S, R_B_S, sigma: float, robust: RobustKernel = None, robust_k=None
     ) -> int:
         """``factors.mag_field.mag_field_heading_factor`` (raw field uT, rad), added to ``graph``; returns its index."""
-        factor = mag_field_heading_factor(pose_key, psi0_key, hard_iron_key, m_S, R_B_S, sigma, robust, robust_k)
         meas, consts = np.array(m_S, float).reshape(3), np.array(R_B_S, float).reshape(3, 3)
-        return self._record("mag_field_heading", graph, factor, (pose_key, psi0_key, hard_iron_key), meas, consts, robust, robust_k)
+        remake = partial(mag_field_heading_factor, pose_key, psi0_key, hard_iron_key, meas, consts, robust=robust, robust_k=robust_k)
+        factor = remake(sigma)
+        keys = (pose_key, psi0_key, hard_iron_key)
+        return self._record("mag_field_heading", graph, factor, keys, meas, consts, robust, robust_k, remake=remake)
 
     def mag_heading(self, graph, key: int, m_B, sigma: float, robust: RobustKernel = None, robust_k=None) -> int:
         """``factors.orientation.mag_heading_factor`` on a Rot3 (rad), noise ``sigma`` and kernel; returns its index."""
@@ -221,6 +229,22 @@ class FactorBatches:
         keys = np.array(fam.keys, dtype=np.uint64).reshape(-1, len(fam.kinds))
         meas = np.array(fam.meas, dtype=np.float64).reshape(len(keys), -1) if fam.meas else np.zeros((0, fam.dim))
         return keys, meas, np.array(fam.sqrt_info, dtype=np.float64).reshape(-1, fam.dim, fam.dim)
+
+    def set_sigmas(self, family: str, graph: gtsam.NonlinearFactorGraph, sigmas: np.ndarray) -> None:
+        """Give every row of a scalar-sigma family (``mag_yaw``, ``mag_field_heading``) a new sigma,
+        ``sigmas`` (K,) in the order of :meth:`rows`; the per-factor copies in ``graph`` are
+        replaced by factors with the same sigma, so both stay one model."""
+        fam = self._families[family]
+        sigmas = np.asarray(sigmas, dtype=np.float64).reshape(-1)
+        if len(sigmas) != len(fam.indices):
+            raise ValueError(f"{family}: {len(sigmas)} sigmas for {len(fam.indices)} rows")
+        if len(sigmas) and not (np.all(np.isfinite(sigmas)) and sigmas.min() > 0.0):
+            raise ValueError(f"{family}: sigmas must be positive and finite")
+        for row, (index, remake) in enumerate(zip(fam.indices, fam.remake)):
+            if remake is None:
+                raise ValueError(f"{family} rows have no scalar sigma to set")
+            graph.replace(index, remake(float(sigmas[row])))
+            fam.sqrt_info[row] = np.array([[1.0 / sigmas[row]]])
 
     @property
     def indices(self) -> list[int]:
@@ -239,7 +263,7 @@ class FactorBatches:
             for row, index in enumerate(fam.indices):
                 if index in position:
                     sub.indices.append(position[index])
-                    for attr in ("keys", "meas", "consts", "sqrt_info", "kernels"):
+                    for attr in ("keys", "meas", "consts", "sqrt_info", "kernels", "remake"):
                         getattr(sub, attr).append(getattr(fam, attr)[row])
         return out
 

@@ -54,13 +54,13 @@ def baro_bias_key(k: int) -> int:
 
 def imu_params(imu: ImuStream, scale: float, config: GraphConfig) -> gtsam.PreintegrationCombinedParams:
     """Preintegration parameters (body-origin measurements): the stream's noise spec (or defaults) x ``scale``,
-    the accelerometer's x ``config.accel_noise_factor`` more."""
+    the accelerometer's x ``config.accel_noise_factor`` more, the gyro bias walk x ``config.gyro_bias_walk_factor``."""
     noise = imu.noise or DEFAULT_IMU_NOISE
     s, a = scale, scale * config.accel_noise_factor
     p = gtsam.PreintegrationCombinedParams.MakeSharedU(GRAVITY)
     p.setGyroscopeCovariance((s * noise.gyro_noise_density) ** 2 * np.eye(3))
     p.setAccelerometerCovariance((a * noise.accel_noise_density) ** 2 * np.eye(3))
-    p.setBiasOmegaCovariance((s * noise.gyro_bias_random_walk) ** 2 * np.eye(3))
+    p.setBiasOmegaCovariance((s * config.gyro_bias_walk_factor * noise.gyro_bias_random_walk) ** 2 * np.eye(3))
     p.setBiasAccCovariance((a * noise.accel_bias_random_walk) ** 2 * np.eye(3))
     p.setIntegrationCovariance(config.integration_sigma**2 * np.eye(3))
     return p

@@ -31,6 +31,10 @@ class GraphConfig:
     on top of that, the gyro's untouched: a platform that shakes the accelerometer far beyond its
     datasheet (a quadrotor's rotors) needs a looser accelerometer, and inflating the gyro with it
     hands the attitude to the learned factors (Blackbird: ``scripts/blackbird_benchmark.py``).
+    ``gyro_bias_walk_factor`` (0.2) multiplies the gyro bias random walk on top of the noise scale,
+    so that by default it is the recording's own spec (the scale is for what the white-noise model
+    leaves out, not for the bias): x5 let the gyro bias bend the heading by ~7 deg (1 sigma) over a
+    160-s sit, and the magnetometer, disturbed beside the seat, took it (``mag_cell_m`` below).
     ``align_imu2_clock`` estimates the second IMU's clock offset from the gyros first
     (``preprocess.time_offset``): a few ms of offset makes two stiff IMU factors disagree.
     ``zupt`` is off by default: a worn head is rarely still, and zero-velocity factors on head
@@ -70,6 +74,15 @@ class GraphConfig:
     protocol ablation compared: ATE within a few per cent per recording), chained at 2-10x less CPU,
     and the chunks put psi0 in a wrong basin on one (AirIO +all subj016: 68979 m at the
     iteration cap against 6.9 m; TLIO / RoNIN Base there 58.6 / 39.2 m against 12.8 / 11.4 m).
+
+    ``mag_cell_m`` (None: off): the magnetometer's heading error is a disturbance that follows
+    the place, not the time (``graph.mag_disturbance``): in a batch solve each field-heading row
+    gets sigma sqrt(``mag_white_sigma_rad``^2 + n ``mag_disturbance_sigma_rad``^2), n the rows in
+    its cell of ``mag_cell_m`` of horizontal path of the initial guess, so that a minute spent
+    sitting beside a disturbance counts as one place, not as 600 independent samples. The two
+    sigmas and the cell length are measured on the protocol's train split
+    (``scripts/calibrate_mag_disturbance.py``). ``mag_sigma_rad`` is the per-sample sigma where
+    the path is not known yet: the chunk-wise initialisation and the fixed-lag smoother.
 
     ``learned_vertical_with_baro``: keep the learned factors' vertical component when the
     barometer is in the graph (off: the barometer governs the vertical, ``graph.learned``).
@@ -115,6 +128,7 @@ class GraphConfig:
     imu_noise_scale: float = 5.0
     imu2_noise_scale: float = 5.0
     accel_noise_factor: float = 1.0
+    gyro_bias_walk_factor: float = 0.2
     align_imu2_clock: bool = True
     integration_sigma: float = 1e-3
     initial_pose_sigma: tuple[float, float] = (1e-3, 1e-3)
@@ -125,6 +139,9 @@ class GraphConfig:
     baro_bias_rw: float = 0.02
     baro_bias_initial_sigma: float = 5.0
     mag_sigma_rad: float = 0.15
+    mag_cell_m: float | None = 1.0
+    mag_white_sigma_rad: float = 0.035
+    mag_disturbance_sigma_rad: float = 0.05
     mag_robust: str | None = "cauchy"
     mag_max_norm_dev_frac: float = 0.5
     hard_iron_sigma_ut: float = 20.0
