@@ -49,7 +49,7 @@ def heading_errors(path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
 def _corr(pairs: list[np.ndarray]) -> tuple[float, int]:
     c = np.concatenate(pairs, axis=1)
     c = c[:, np.isfinite(c).all(axis=0)]
-    return float(np.corrcoef(c)[0, 1]), int(c.shape[1])
+    return (float(np.corrcoef(c)[0, 1]) if c.shape[1] > 2 else float("nan")), int(c.shape[1])
 
 
 def statistics(recs: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]], cell_m: float) -> dict:
