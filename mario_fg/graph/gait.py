@@ -15,9 +15,13 @@ used instead of the derivative, and the stance foot is the one with the higher c
 probability. With the first PoseNet (v1) both come from the positions as below.
 
 * stance foot: the foot moving backward fastest relative to the head (min forward u_f,x);
-* still: both feet slower than ``still_speed_max`` relative to the head over ``still_window_s``
-  -> ``factors.zero_velocity_factor(V_k, zero_sigma)`` with a Cauchy kernel (a false detection
-  while walking must not drag the estimate);
+* still: both feet slower than ``still_speed_max`` relative to the head over ``still_window_s``,
+  and the head IMU agreeing (``imu_quiet``: spreads of the specific-force and rate norms over the
+  same window under ``imu_still_accel_std`` / ``imu_still_gyro_std``, the pedestrian model's
+  stillness thresholds) -> ``factors.zero_velocity_factor(V_k, zero_sigma)`` with a Cauchy kernel.
+  Without the IMU check the v1 PoseNet called 20 % of one fresh person's walking still (57 % of its
+  detections at > 0.3 m/s; seed 770021, +Pose 9.96 -> 29.1 m ATE), and a Cauchy kernel does not
+  stop hundreds of consistent wrong zero-velocity factors;
 * otherwise: ``factors.heading_velocity_factor(X_k, V_k, gain * (-u_stance), diag(sigma^2))``,
   Huber kernel, the variance inflated by the overlap factor max(1, tau x keyframe_hz).
 
@@ -70,6 +74,9 @@ class GaitConfig:
     sigma: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.3])
     correlation_s: float = 0.5
     velocity_cue: bool = True
+    imu_check: bool = True
+    imu_still_accel_std: float = 0.3
+    imu_still_gyro_std: float = 0.1
 
     @classmethod
     def calibrated(cls, path: Path = CALIBRATION_FILE) -> GaitConfig:
@@ -177,10 +184,27 @@ def window_max(x: np.ndarray, window_s: float) -> np.ndarray:
     return np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1).max(axis=1)
 
 
+def imu_quiet(st: Streams, config: GaitConfig) -> np.ndarray:
+    """(N,) True where the head IMU is quiet over the centred ``still_window_s``: the std of the
+    specific-force norm (m/s^2) and of the rate norm (rad/s) under the config's thresholds."""
+    half = max(int(round(0.5 * config.still_window_s * RATE_HZ)), 1)
+
+    def spread(x: np.ndarray) -> np.ndarray:
+        return np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1).std(axis=1)
+
+    return (spread(np.linalg.norm(st.accel, axis=1)) < config.imu_still_accel_std) & (
+        spread(np.linalg.norm(st.gyro, axis=1)) < config.imu_still_gyro_std
+    )
+
+
 def posenet_cues(st: Streams, config: GaitConfig) -> GaitCues:
-    """The gait cues of ``config.posenet`` on the recording's streams (its heads where it has them)."""
+    """The gait cues of ``config.posenet`` on the recording's streams (its heads where it has them);
+    stillness also needs a quiet head IMU with ``config.imu_check``."""
     pred = predict_gait(st, config.posenet)
-    return gait_cues(pred.joint_pos, st.R, config, pred.contact, pred.foot_vel)
+    cues = gait_cues(pred.joint_pos, st.R, config, pred.contact, pred.foot_vel)
+    if config.imu_check:
+        cues.still &= imu_quiet(st, config)
+    return cues
 
 
 def add_gait_factors(

@@ -9,7 +9,7 @@ from mario_fg.estimate.strapdown import initial_state
 from mario_fg.geometry import heading, rot_z
 from mario_fg.graph.builder import build_graph
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
-from mario_fg.graph.gait import FEET, GaitConfig, add_gait_factors, gait_cues, predict_joint_positions, true_joint_positions
+from mario_fg.graph.gait import FEET, GaitConfig, add_gait_factors, gait_cues, imu_quiet, predict_joint_positions, true_joint_positions
 from mario_fg.graph.learned import network_streams
 from mario_fg.graph.smoother import solve_graph
 from mario_fg.sim import default_recording
@@ -44,6 +44,20 @@ def test_standing_and_sitting_are_still():
     assert quiet.mean() > 0.3
     assert cues.still[quiet].mean() > 0.75
     assert cues.still[~quiet].mean() < 0.2
+
+
+def test_the_head_imu_is_quiet_when_standing_or_sitting_and_not_while_walking():
+    rec, st = _streams("office", 3, 10.0)
+    gt = rec.ground_truth
+    t = resample(rec, 200.0).t
+    act = np.rint(np.interp(t, gt.t, gt.activity)).astype(int)
+    quiet = np.isin(act, [gt.activity_names.index("stand"), gt.activity_names.index("sit")])
+    imu = imu_quiet(st, GaitConfig())
+    assert imu[quiet].mean() > 0.8
+    _, walk = _streams("walk", 1, 10.0)
+    speed = np.linalg.norm(walk.v[:, :2], axis=1)
+    assert (speed > 0.5).mean() > 0.5
+    assert imu_quiet(walk, GaitConfig())[speed > 0.5].mean() < 0.02
 
 
 def test_posenet_gait_factors_enter_the_graph_and_it_solves():
