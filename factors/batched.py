@@ -240,9 +240,9 @@ class FactorBatches:
             raise ValueError(f"{family}: {len(sigmas)} sigmas for {len(fam.indices)} rows")
         if len(sigmas) and not (np.all(np.isfinite(sigmas)) and sigmas.min() > 0.0):
             raise ValueError(f"{family}: sigmas must be positive and finite")
+        if any(remake is None for remake in fam.remake):
+            raise ValueError(f"{family} rows have no scalar sigma to set")
         for row, (index, remake) in enumerate(zip(fam.indices, fam.remake)):
-            if remake is None:
-                raise ValueError(f"{family} rows have no scalar sigma to set")
             graph.replace(index, remake(float(sigmas[row])))
             fam.sqrt_info[row] = np.array([[1.0 / sigmas[row]]])
 

@@ -78,7 +78,7 @@ class GraphConfig:
     ``mag_cell_m`` (None: off): the magnetometer's heading error is a disturbance that follows
     the place, not the time (``graph.mag_disturbance``): in a batch solve each field-heading row
     gets sigma sqrt(``mag_white_sigma_rad``^2 + n ``mag_disturbance_sigma_rad``^2), n the rows in
-    its cell of ``mag_cell_m`` of horizontal path of the initial guess, so that a minute spent
+    its grid cell of ``mag_cell_m`` at the initial guess's 1-s mean positions, so that a minute spent
     sitting beside a disturbance counts as one place, not as 600 independent samples. The two
     sigmas and the cell length are measured on the protocol's train split
     (``scripts/calibrate_mag_disturbance.py``). ``mag_sigma_rad`` is the per-sample sigma where

@@ -178,23 +178,23 @@ def gait_cues(
     return GaitCues(stance=stance, fastest=fastest, still=fastest < config.still_speed_max, velocity_H=-u[np.arange(len(u)), stance])
 
 
+def _centred_windows(x: np.ndarray, window_s: float) -> np.ndarray:
+    """(N, W) views of ``x`` (200 Hz samples) over the centred window of ``window_s`` seconds (edges padded)."""
+    half = max(int(round(0.5 * window_s * RATE_HZ)), 1)
+    return np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1)
+
+
 def window_max(x: np.ndarray, window_s: float) -> np.ndarray:
     """Maximum of ``x`` (200 Hz samples) over the centred window of ``window_s`` seconds."""
-    half = max(int(round(0.5 * window_s * RATE_HZ)), 1)
-    return np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1).max(axis=1)
+    return _centred_windows(x, window_s).max(axis=1)
 
 
 def imu_quiet(st: Streams, config: GaitConfig) -> np.ndarray:
     """(N,) True where the head IMU is quiet over the centred ``still_window_s``: the std of the
     specific-force norm (m/s^2) and of the rate norm (rad/s) under the config's thresholds."""
-    half = max(int(round(0.5 * config.still_window_s * RATE_HZ)), 1)
-
-    def spread(x: np.ndarray) -> np.ndarray:
-        return np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1).std(axis=1)
-
-    return (spread(np.linalg.norm(st.accel, axis=1)) < config.imu_still_accel_std) & (
-        spread(np.linalg.norm(st.gyro, axis=1)) < config.imu_still_gyro_std
-    )
+    accel = _centred_windows(np.linalg.norm(st.accel, axis=1), config.still_window_s).std(axis=1)
+    gyro = _centred_windows(np.linalg.norm(st.gyro, axis=1), config.still_window_s).std(axis=1)
+    return (accel < config.imu_still_accel_std) & (gyro < config.imu_still_gyro_std)
 
 
 def posenet_cues(st: Streams, config: GaitConfig) -> GaitCues:

@@ -1,10 +1,10 @@
-"""Magnetometer disturbance model: field-heading rows weighted by the path they cover.
+"""Magnetometer disturbance model: field-heading rows weighted by the place they were taken.
 
 Indoor field disturbances (steel, electronics) bend the measured azimuth by an error that
 depends on where the head is, not on when: on the protocol's train split the azimuth error
 of the magnetometer samples within 20 deg of north is 2.9 deg (std of the 1-m cell means),
 correlated 0.52 / 0.25 / 0.06 over 0.5 / 1 / 2 m of horizontal path and 0.80 between
-samples 20 s apart while the head stays within 0.3 m; the scatter inside a cell is 1.9 deg
+samples 20 s apart while the head stays within 0.3 m; the scatter inside a cell is 1.8 deg
 (``scripts/calibrate_mag_disturbance.py``, results/mag_disturbance.md). Treating 10-Hz
 samples as independent lets a minute spent sitting beside a disturbance (600 samples)
 outweigh the gyro and turn the whole trajectory.
@@ -51,10 +51,10 @@ def cell_sigmas(cells: np.ndarray, white_sigma: float, disturbance_sigma: float)
     return np.sqrt(white_sigma**2 + counts[inverse] * disturbance_sigma**2)
 
 
-def weight_mag_by_path(cg: ClassicalGraph, kf_p: np.ndarray, config: GraphConfig) -> None:
-    """Set the sigma of every magnetometer field-heading row of ``cg`` from the path of the
-    keyframe positions ``kf_p`` (n,3) m in W (:func:`cell_sigmas`); no-op without such rows
-    or with ``config.mag_cell_m`` None."""
+def weight_mag_by_place(cg: ClassicalGraph, kf_p: np.ndarray, config: GraphConfig) -> None:
+    """Set the sigma of every magnetometer field-heading row of ``cg`` from the cells
+    (:func:`place_cells`) of the keyframe positions ``kf_p`` (n,3) m in W (:func:`cell_sigmas`);
+    no-op without such rows or with ``config.mag_cell_m`` None."""
     keys = cg.batches.rows("mag_field_heading")[0]
     if config.mag_cell_m is None or not len(keys):
         return

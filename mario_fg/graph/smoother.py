@@ -29,7 +29,7 @@ from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro
 from mario_fg.graph.chained import chained_states, has_learned_rows, mag_globals
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.covariance import marginal_covariances
-from mario_fg.graph.mag_disturbance import weight_mag_by_path
+from mario_fg.graph.mag_disturbance import weight_mag_by_place
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 from mario_fg.solver import levenberg_marquardt
 
@@ -115,7 +115,7 @@ def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: 
     the hard iron fitted at those attitudes (``chained.mag_globals``)."""
     vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
     p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
-    weight_mag_by_path(cg, p, config)
+    weight_mag_by_place(cg, p, config)
     R = Rotation.from_matrix(attitude).as_matrix()
     values = initial_values(rec, cg, start)
     fit = mag_globals(cg, R, rec.mag.T_B_S[:3, :3], config.hard_iron_sigma_ut) if cg.has_mag else None
@@ -166,7 +166,7 @@ def solve_graph(
         values, chunk_iterations = chained_values(rec, cg, start, config, attitude), 0
     else:
         values, chunk_iterations = chunked_values(rec, cg, start, config, progress)
-        weight_mag_by_path(cg, np.array([values.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
+        weight_mag_by_place(cg, np.array([values.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
     stats: dict = {}
     result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches)
     solution = _solution(cg, result)

@@ -15,7 +15,7 @@ from mario_fg.estimate.strapdown import initial_state
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, build_graph
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
-from mario_fg.graph.mag_disturbance import cell_sigmas, place_cells, weight_mag_by_path
+from mario_fg.graph.mag_disturbance import cell_sigmas, place_cells, weight_mag_by_place
 
 
 def test_cell_sigmas_by_hand():
@@ -54,7 +54,7 @@ def test_rows_in_place_share_one_cell_and_graph_and_batches_agree(walk):
     # the first half walked at the true positions, the second half at one place (one cell)
     p = gt.p[np.searchsorted(gt.t, cg.kf_t)].copy()
     p[n // 2 :] = p[n // 2]
-    weight_mag_by_path(cg, p, config)
+    weight_mag_by_place(cg, p, config)
     keys, _, W = cg.batches.rows("mag_field_heading")
     k = np.array([gtsam.Symbol(int(key)).index() for key in keys[:, 0]])
     still = k > n // 2 + 1
@@ -70,7 +70,7 @@ def test_rows_in_place_share_one_cell_and_graph_and_batches_agree(walk):
     assert per_factor == pytest.approx(cg.batches.bind(values).error(values), rel=1e-9)
     # off: sigmas untouched
     cg2 = build_graph(rec, start, replace(config, mag_cell_m=None))
-    weight_mag_by_path(cg2, p, replace(config, mag_cell_m=None))
+    weight_mag_by_place(cg2, p, replace(config, mag_cell_m=None))
     np.testing.assert_allclose(1.0 / cg2.batches.rows("mag_field_heading")[2][:, 0, 0], config.mag_sigma_rad)
 
 
