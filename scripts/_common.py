@@ -74,6 +74,18 @@ def single_thread(*_args) -> None:
     torch.set_num_threads(1)
 
 
+def load_or_simulate(name: str, duration: float = 300.0, scenario: str = "mixed") -> Recording:
+    """A recording file, or ``seed:N``: a fresh simulation of seed N (``duration`` s, ``scenario``),
+    the same recording as ``mario-fg simulate --seed N --duration D --scenario S``."""
+    if name.startswith("seed:"):
+        from mario_fg.sim import default_recording
+
+        return default_recording(duration=duration, seed=int(name[5:]), scenario=scenario)
+    from mario_fg.data.h5format import load_recording
+
+    return load_recording(name)
+
+
 def score(traj: Trajectory, rec: Recording, align: str = "none") -> dict[str, float]:
     """Every trajectory metric of ``traj`` against the recording's ground truth (``mario_fg.eval``)."""
     if rec.ground_truth is None:

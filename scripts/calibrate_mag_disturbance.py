@@ -17,10 +17,12 @@ import argparse
 
 import numpy as np
 from _common import provenance
-from scipy.spatial.transform import Rotation, Slerp
 
 from mario_fg.atomic import write_report
 from mario_fg.data.h5format import load_recording
+from mario_fg.data.trajectory import ground_truth_trajectory
+from mario_fg.eval.association import interpolate
+from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.mag_disturbance import place_cells
 from mario_fg.train.dataset import DataConfig, benchmark_root, split_files
@@ -35,15 +37,14 @@ def heading_errors(path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     error (rad) of each magnetometer sample."""
     rec = load_recording(path)
     err = rec.metadata["sensor_errors"]["mag0"]
-    mag, gt = rec.mag, rec.ground_truth
+    mag = rec.mag
+    truth = interpolate(ground_truth_trajectory(rec.ground_truth), np.clip(mag.t, rec.ground_truth.t[0], rec.ground_truth.t[-1]))
     m_S = np.linalg.solve(np.array(err["soft_iron"]), (mag.field - np.array(err["hard_iron_ut"])).T).T
-    R = Slerp(gt.t, Rotation.from_quat(gt.q[:, [1, 2, 3, 0]]))(np.clip(mag.t, gt.t[0], gt.t[-1]))
-    m_W = R.apply(m_S @ mag.T_B_S[:3, :3].T)
+    m_W = rotation_from_wxyz(truth.q).apply(m_S @ mag.T_B_S[:3, :3].T)
     earth = np.array(rec.metadata["site"]["field_w_ut"])
     d = np.angle(np.exp(1j * (np.arctan2(m_W[:, 1], m_W[:, 0]) - np.arctan2(earth[1], earth[0]))))
-    p = np.column_stack([np.interp(mag.t, gt.t, gt.p[:, i]) for i in range(3)])
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1))])
-    return mag.t, p, s, d
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(truth.p[:, :2], axis=0), axis=1))])
+    return mag.t, truth.p, s, d
 
 
 def _corr(pairs: list[np.ndarray]) -> tuple[float, int]:

@@ -16,13 +16,11 @@ import argparse
 import dataclasses
 
 import numpy as np
-from _common import provenance
+from _common import load_or_simulate, provenance
 
 from mario_fg.atomic import write_report
-from mario_fg.data.h5format import load_recording
 from mario_fg.graph.gait import GaitConfig, posenet_cues
 from mario_fg.graph.learned import recording_streams
-from mario_fg.sim import default_recording
 from mario_fg.train.dataset import DataConfig, benchmark_root, split_files
 
 FAST, STILL = 0.3, 0.1
@@ -46,7 +44,7 @@ def main() -> None:
     names += a.recordings
     rows, total = [], {False: np.zeros(4), True: np.zeros(4)}
     for name in names:
-        rec = default_recording(duration=300.0, seed=int(name[5:]), scenario="mixed") if name.startswith("seed:") else load_recording(name)
+        rec = load_or_simulate(name)
         for check in (False, True):
             c = counts(rec, check)
             total[check] += c

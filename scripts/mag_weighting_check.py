@@ -16,15 +16,11 @@ import dataclasses
 import warnings
 
 import numpy as np
-from _common import provenance
+from _common import load_or_simulate, provenance, score
 
 from mario_fg.atomic import write_report
-from mario_fg.data.h5format import load_recording
-from mario_fg.data.trajectory import ground_truth_trajectory
-from mario_fg.eval.metrics import evaluate_trajectories
 from mario_fg.graph.config import CLASSICAL, GraphConfig
 from mario_fg.pipeline import EstimatorSpec, estimate
-from mario_fg.sim import default_recording
 
 VARIANTS = {
     "per-sample": dict(mag_cell_m=None, gyro_bias_walk_factor=1.0),
@@ -32,12 +28,6 @@ VARIANTS = {
     "walk1": dict(mag_cell_m=None),
     "default": {},
 }
-
-
-def _recording(name: str):
-    if name.startswith("seed:"):
-        return default_recording(duration=300.0, seed=int(name[5:]), scenario="mixed")
-    return load_recording(name)
 
 
 def main() -> None:
@@ -52,14 +42,13 @@ def main() -> None:
     base = CLASSICAL if a.method == "classical" else GraphConfig()
     rows = []
     for name in a.recordings:
-        rec = _recording(name)
-        gt = ground_truth_trajectory(rec.ground_truth)
+        rec = load_or_simulate(name)
         for label in a.variants:
             spec = EstimatorSpec(method=a.method, backbone=a.backbone, sensors=a.sensors, init_from_truth=True,
                                  graph=dataclasses.replace(base, **VARIANTS[label]))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                m = evaluate_trajectories(estimate(rec, spec).trajectory, gt).metrics
+                m = score(estimate(rec, spec).trajectory, rec)
             rows.append({"recording": name, "variant": label, **{k: m[k] for k in ("ate", "ate_v", "heading_rmse_deg")}})
             print(rows[-1], flush=True)
     total = {v: float(np.sum([r["ate"] for r in rows if r["variant"] == v])) for v in a.variants}
