@@ -2,7 +2,8 @@
 
 gtsam's optimisers call Python ``CustomFactor``s from worker threads, which measured ~25x
 slower here than this loop (see docs/orientation.md); Cholesky can fail on stiff IMU models
-("Indeterminate linear system", docs/graph.md), so a failed solve is repeated with QR.
+("Indeterminate linear system", docs/graph.md) depending on the elimination ordering, so a
+failed solve is repeated on the next ordering, and with QR when none is left.
 
 Damping is lambda * I on every variable's tangent (gtsam's default, non-diagonal mode), added
 as unit-noise Jacobian factors to the linearised graph. Plain Gauss-Newton with step halving
@@ -23,22 +24,29 @@ LAMBDA_MIN = 1e-12
 LAMBDA_MAX = 1e8
 
 
-def solve_linear(lin: gtsam.GaussianFactorGraph, ordering: gtsam.Ordering, state: dict | None = None) -> gtsam.VectorValues:
-    """The least-squares solution of ``lin`` (Cholesky; QR when Cholesky fails).
+def solve_linear(
+    lin: gtsam.GaussianFactorGraph, orderings: gtsam.Ordering | Sequence[gtsam.Ordering], state: dict | None = None
+) -> gtsam.VectorValues:
+    """The least-squares solution of ``lin``: Cholesky on each of ``orderings`` in turn, QR on the
+    last one when Cholesky failed on all.
 
-    ``state``, shared by the solves of one LM run: after a Cholesky failure (``state["qr"]``)
-    the later solves go to QR directly. The failures come from the graph's conditioning, which
-    the iterates barely change (on a 300-s learned graph every solve after the first failed,
-    near the same variable), so each further attempt was a wasted factorisation.
+    gtsam's Cholesky fails ("Indeterminate linear system") when, inside a clique, the last pivot
+    is 2^12 below the one before (``graph.ordering``), so whether it passes depends on the
+    ordering. ``state``, shared by the solves of one LM run, counts in ``state["failed"]`` the
+    orderings on which Cholesky failed; later solves skip them, and once all have failed
+    (``state["qr"]``) go to QR directly. The failures come from the graph's conditioning, which
+    the iterates barely change (on a 300-s learned graph every COLAMD solve after the first
+    failed, near the same variable), so each further attempt was a wasted factorisation.
     """
-    if state is not None and state.get("qr"):
-        return lin.optimize(ordering, gtsam.EliminateQR)
-    try:
-        return lin.optimize(ordering)
-    except RuntimeError:
-        if state is not None:
-            state["qr"] = True
-        return lin.optimize(ordering, gtsam.EliminateQR)
+    orderings = [orderings] if isinstance(orderings, gtsam.Ordering) else list(orderings)
+    state = {} if state is None else state
+    while not state.get("qr"):
+        try:
+            return lin.optimize(orderings[state.get("failed", 0)])
+        except RuntimeError:
+            state["failed"] = state.get("failed", 0) + 1
+            state["qr"] = state["failed"] >= len(orderings)
+    return lin.optimize(orderings[-1], gtsam.EliminateQR)
 
 
 class Damping:
@@ -128,6 +136,7 @@ def levenberg_marquardt(
     rel_tol: float = 1e-6,
     stats: dict | None = None,
     batched: Batched | None = None,
+    orderings: Sequence[gtsam.Ordering] = (),
 ) -> gtsam.Values:
     """Minimise ``graph`` from ``values`` with Nielsen's damping update.
 
@@ -137,27 +146,30 @@ def levenberg_marquardt(
     Stops when the linearised model predicts a decrease below ``rel_tol`` of the error, when
     an accepted step lowers the error by less than that, when lambda exceeds ``LAMBDA_MAX``,
     or after ``max_iterations`` linearisations. ``stats``, if given, receives ``iterations``
-    (linearisations), ``stop`` (``tolerance``, ``lambda`` or ``max_iterations``) and ``qr``
-    (whether Cholesky failed and the solves went to QR, :func:`solve_linear`).
+    (linearisations), ``stop`` (``tolerance``, ``lambda`` or ``max_iterations``), ``qr``
+    (whether Cholesky failed on every ordering and the solves went to QR, :func:`solve_linear`)
+    and ``cholesky_failed`` (on how many orderings it failed).
     ``batched``: factors of ``graph`` (by index) to evaluate in vectorised batches instead of
     one by one (``factors.batched``); the elimination ordering still comes from the whole graph.
+    ``orderings``: elimination orderings to try Cholesky on before COLAMD of ``graph`` (the
+    keyframe graphs pass ``graph.ordering.keyframe_orderings``).
     """
     stats = {} if stats is None else stats
-    ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
+    orderings = [*orderings, gtsam.Ordering.ColamdNonlinearFactorGraph(graph)]
     problem = _Problem(graph, values, batched)
     err = problem.error(values)
     lam, nu = LAMBDA_INITIAL, 2.0
     zero = values.zeroVectors()
     damping = Damping(values)
     linear: dict = {}
-    stats.update(iterations=0, stop="max_iterations", qr=False)
+    stats.update(iterations=0, stop="max_iterations", qr=False, cholesky_failed=0)
     for it in range(max_iterations):
         stats["iterations"] = it + 1
         lin = problem.linearize(values)
         model_err = lin.error(zero)
         while True:
-            delta = solve_linear(damping.damped(lin, lam), ordering, linear)
-            stats["qr"] = bool(linear.get("qr"))
+            delta = solve_linear(damping.damped(lin, lam), orderings, linear)
+            stats.update(qr=bool(linear.get("qr")), cholesky_failed=linear.get("failed", 0))
             predicted = model_err - lin.error(delta)
             tol = rel_tol * max(err, 1e-12)
             if predicted <= tol:

@@ -116,3 +116,29 @@ def kinematic_recording(duration: float = 20.0, seed: int = 0, noise: bool = Fal
         ground_truth=GroundTruth(t=t, p=p, q=wxyz_from_rotation(r_WB), v=v),
         metadata={"source": "tests.kinematic_recording", "seed": seed},
     )
+
+
+def graph_with_true_displacements(rec: Recording, start, gt, bias_m: float = 0.0):
+    """The IMU-only (Base) graph of ``rec`` plus 1-s displacement rows from the truth ``gt`` (heading
+    frame of keyframe i, sigma 5 cm), offset by ``bias_m``: a learned graph with a known answer.
+    Returns the graph and the true keyframe positions (n,3) and attitudes (n,3,3)."""
+    from gtsam.symbol_shorthand import X
+
+    from factors._math import rot_z
+    from factors.heading import heading
+    from mario_fg.geometry import rotation_from_wxyz
+    from mario_fg.graph.builder import build_graph
+    from mario_fg.graph.chained import has_learned_rows
+    from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+
+    cg = build_graph(rec, start, GraphConfig(sensors=SENSOR_SETS["base"]))
+    idx = np.searchsorted(gt.t, cg.kf_t)
+    p = gt.p[idx]
+    R = rotation_from_wxyz(gt.q[idx]).as_matrix()
+    assert not has_learned_rows(cg)
+    for j in range(10, len(cg.kf_t)):
+        i = j - 10
+        d = rot_z(heading(R[i])).T @ (p[j] - p[i]) + bias_m
+        cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), d, np.full(3, 0.05**2) * np.eye(3)))
+    assert has_learned_rows(cg)
+    return cg, p, R

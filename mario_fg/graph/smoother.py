@@ -30,6 +30,7 @@ from mario_fg.graph.chained import chained_states, has_learned_rows, mag_globals
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.covariance import marginal_covariances
 from mario_fg.graph.mag_disturbance import weight_mag_by_place
+from mario_fg.graph.ordering import keyframe_orderings
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 from mario_fg.solver import levenberg_marquardt
 
@@ -168,7 +169,9 @@ def solve_graph(
         values, chunk_iterations = chunked_values(rec, cg, start, config, progress)
         weight_mag_by_place(cg, np.array([values.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
     stats: dict = {}
-    result = levenberg_marquardt(cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches)
+    result = levenberg_marquardt(
+        cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches, orderings=keyframe_orderings(cg.graph, values.keys())
+    )
     solution = _solution(cg, result)
     solution.solver = {**stats, "chunk_iterations_max": chunk_iterations, "initial_guess": "chained" if chained else "chunks"}
     if stats["stop"] == "max_iterations":
@@ -216,7 +219,13 @@ def chunked_values(
         chunk_values = copy_keys(values, sub.keyVector())
         chunk_stats: dict = {}
         solved = levenberg_marquardt(
-            sub, chunk_values, config.max_iterations, config.rel_tol, chunk_stats, batched=cg.batches.restrict(indices)
+            sub,
+            chunk_values,
+            config.max_iterations,
+            config.rel_tol,
+            chunk_stats,
+            batched=cg.batches.restrict(indices),
+            orderings=keyframe_orderings(sub, chunk_values.keys()),
         )
         chunk_iterations = max(chunk_iterations, chunk_stats["iterations"])
         values.update(solved)

@@ -258,12 +258,14 @@ def window(
     remove_gravity: bool = True,
     rng: np.random.Generator | None = None,
     aug: Augment | None = None,
-) -> tuple[dict[str, np.ndarray], np.ndarray | dict[str, np.ndarray]]:
+    targets: bool = True,
+) -> tuple[dict[str, np.ndarray], np.ndarray | dict[str, np.ndarray] | None]:
     """Inputs {stream: (C, L) float32} and target of the window of ``length`` samples at ``start``.
 
     With ``rng`` and ``aug`` the window is augmented (training). Targets: (3,) for tlio/eqnio/ronin,
     (L // 9 + 1, 3) for airio, {"pos": (L,9,3), "rot6d": (L,9,6), "foot_vel": (L,2,3), "contact": (L,2)}
-    for posenet (:func:`pose_targets`, :func:`gait_targets`).
+    for posenet (:func:`pose_targets`, :func:`gait_targets`); with ``targets=False`` (inference)
+    the target is None and the truth fields of ``st`` are not read.
     """
     idx = np.arange(start, start + length)
     R = st.R[idx]
@@ -285,6 +287,8 @@ def window(
     out["baro"] = st.baro_vz[idx][None]
     g_B = np.einsum("lji,j->li", R, GRAVITY_W)
     if arch == "posenet":
+        if not targets:
+            return {"pose": out["pose"].astype(np.float32)}, None
         pos, rot6d = pose_targets(st, idx)
         foot_vel, contact = gait_targets(st, idx)
         target = {"pos": pos, "rot6d": rot6d, "foot_vel": foot_vel, "contact": contact}
@@ -301,13 +305,15 @@ def window(
         out["imu"] = np.concatenate([g1, a1, att], axis=1).T
         out["imu2"] = np.concatenate([g2, a2], axis=1).T
         sub = idx[::AIRIO_STEP]
-        target = np.einsum("lji,lj->li", st.R_gt[sub], st.v[sub])
+        target = np.einsum("lji,lj->li", st.R_gt[sub], st.v[sub]) if targets else None
     else:
         M = rot_z(yaw) @ rot_z(heading(st.R[ref])).T @ R
         out["imu"] = np.concatenate([np.einsum("lij,lj->li", M, g1), np.einsum("lij,lj->li", M, a1)], axis=1).T
         if arch == "eqnio":
             out["imu"] = np.concatenate([out["imu"], M[:, :, 2].T])
         out["imu2"] = np.concatenate([np.einsum("lij,lj->li", M, g2), np.einsum("lij,lj->li", M, a2)], axis=1).T
-        H = rot_z(yaw) @ rot_z(heading(st.R_gt[ref])).T
-        target = H @ (st.p[start + length - 1] - st.p[ref]) if arch in ("tlio", "eqnio") else H @ st.v[ref]
-    return {k: v.astype(np.float32) for k, v in out.items()}, target.astype(np.float32)
+        target = None
+        if targets:
+            H = rot_z(yaw) @ rot_z(heading(st.R_gt[ref])).T
+            target = H @ (st.p[start + length - 1] - st.p[ref]) if arch in ("tlio", "eqnio") else H @ st.v[ref]
+    return {k: v.astype(np.float32) for k, v in out.items()}, None if target is None else target.astype(np.float32)

@@ -7,15 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from gtsam.symbol_shorthand import X
-from synthetic import kinematic_recording
+from synthetic import graph_with_true_displacements, kinematic_recording
 
-from factors._math import rot_z
-from factors.heading import heading
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.estimate.strapdown import initial_state
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.graph.builder import build_graph
-from mario_fg.graph.chained import chained_states, has_learned_rows, mag_globals
+from mario_fg.graph.chained import chained_states, mag_globals
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.smoother import solve_graph
 
@@ -30,24 +28,9 @@ def walk():
     return rec, start, gt
 
 
-def _graph_with_displacements(rec, start, gt, bias_m: float = 0.0):
-    """The IMU graph plus 1-s displacement rows from the truth (heading frame of keyframe i), offset by ``bias_m``."""
-    cg = build_graph(rec, start, CONFIG)
-    idx = np.searchsorted(gt.t, cg.kf_t)
-    p = gt.p[idx]
-    R = rotation_from_wxyz(gt.q[idx]).as_matrix()
-    assert not has_learned_rows(cg)
-    for j in range(10, len(cg.kf_t)):
-        i = j - 10
-        d = rot_z(heading(R[i])).T @ (p[j] - p[i]) + bias_m
-        cg.interval_factors[j - 1].append(cg.batches.displacement(cg.graph, X(i), X(j), d, np.full(3, 0.05**2) * np.eye(3)))
-    assert has_learned_rows(cg)
-    return cg, p, R
-
-
 def test_chained_states_recover_the_true_positions_and_velocities(walk):
     rec, start, gt = walk
-    cg, p, R = _graph_with_displacements(rec, start, gt)
+    cg, p, R = graph_with_true_displacements(rec, start, gt)
     pos, vel = chained_states(cg, R, start, 1e-3, 1e-2, 0.3)
     assert np.max(np.linalg.norm(pos - p, axis=1)) < 0.05
     v_true = gt.v[np.searchsorted(gt.t, cg.kf_t)]
@@ -59,7 +42,7 @@ def test_chained_states_recover_the_true_positions_and_velocities(walk):
 
 def test_chained_guess_converges_to_the_chunked_optimum(walk):
     rec, start, gt = walk
-    cg, _, R = _graph_with_displacements(rec, start, gt, bias_m=0.02)
+    cg, _, R = graph_with_true_displacements(rec, start, gt, bias_m=0.02)
     tight = replace(CONFIG, rel_tol=1e-9)
     chunks = solve_graph(rec, cg, start, tight)
     chained = solve_graph(rec, cg, start, replace(tight, initial_guess="chained"), attitude=R)

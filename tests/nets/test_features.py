@@ -81,3 +81,15 @@ def test_gait_targets_planted_foot_moves_with_minus_the_head(tiny_streams) -> No
     foot_speed = np.linalg.norm(np.gradient(np.asarray(st.joint_pos[:, FEET]), axis=0) * 200.0, axis=-1)[idx]
     assert np.linalg.norm(err[planted], axis=-1).max() <= 0.1 + 1e-6
     assert np.all(foot_speed[~planted] > 0.05)
+
+
+def test_inference_windows_have_the_training_inputs_and_no_target(tiny_streams) -> None:
+    """``targets=False`` (estimation) skips the targets, which read the truth fields, and changes no input."""
+    st = tiny_streams[0]
+    for arch in ("tlio", "eqnio", "ronin", "airio", "posenet"):
+        x_train, y_train = window(st, arch, 5, 200)
+        x_blind, y_blind = window(st, arch, 5, 200, targets=False)
+        assert y_blind is None and y_train is not None
+        assert x_blind.keys() == x_train.keys()
+        for key in x_train:
+            np.testing.assert_array_equal(x_blind[key], x_train[key])
