@@ -74,6 +74,12 @@ class GraphConfig:
     protocol ablation compared: ATE within a few per cent per recording), chained at 2-10x less CPU,
     and the chunks put psi0 in a wrong basin on one (AirIO +all subj016: 68979 m at the
     iteration cap against 6.9 m; TLIO / RoNIN Base there 58.6 / 39.2 m against 12.8 / 11.4 m).
+    ``bias_prefix_s`` (0: off; default 30 s): the chained guess first solves the graph's first
+    ``bias_prefix_s`` seconds, then chains again with the primary gyro's bias found there as
+    every keyframe's guess and the attitudes turned by the heading drift the prefix showed
+    (recordings shorter than twice the prefix are chained once; ``graph.smoother.chained_values``).
+    The IMU attitude's yaw follows the uncorrected gyro: on a 300-s recording with a 5e-3 rad/s
+    bias the chained guess was 85 deg off at the end and LM spent 67 iterations turning it.
 
     ``mag_cell_m`` (None: off): the magnetometer's heading error is a disturbance that follows
     the place, not the time (``graph.mag_disturbance``): in a batch solve each field-heading row
@@ -198,6 +204,7 @@ class GraphConfig:
     attitude_prior_every_s: float = 1.0
     chunk_s: float = 5.0
     initial_guess: str = "chained"
+    bias_prefix_s: float = 30.0
     max_iterations: int = 300
     rel_tol: float = 1e-6
 

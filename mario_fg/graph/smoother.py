@@ -24,7 +24,7 @@ from tqdm import tqdm
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
-from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
+from mario_fg.geometry import heading, rotation_from_wxyz, wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
 from mario_fg.graph.chained import chained_states, has_learned_rows, mag_globals
 from mario_fg.graph.config import GraphConfig
@@ -113,7 +113,27 @@ def initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsam
 def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray) -> gtsam.Values:
     """Every state at the chained guess (``graph.chained``): poses at the keyframe attitudes
     ``attitude`` (n,3,3) R_W_B, biases zero, the baro bias as in :func:`initial_values`, psi0 and
-    the hard iron fitted at those attitudes (``chained.mag_globals``)."""
+    the hard iron fitted at those attitudes (``chained.mag_globals``). With
+    ``config.bias_prefix_s`` the graph's first seconds are solved first (:func:`solve_prefix`) and
+    the chain is made again with every B_k at the primary gyro bias found there and the attitudes
+    turned by the heading drift the prefix showed (:func:`heading_drift_rate`)."""
+    values = _chained(rec, cg, start, config, attitude, np.zeros(3))
+    n_prefix = int(round(config.bias_prefix_s * config.keyframe_hz))
+    if n_prefix < 1 or 2 * n_prefix > len(cg.kf_t):
+        return values
+    solved = solve_prefix(cg, values, n_prefix, config)
+    bias = np.mean([solved.atConstantBias(B(k)).gyroscope() for k in range(n_prefix + 1)], axis=0)
+    solved_R = np.stack([solved.atPose3(X(k)).rotation().matrix() for k in range(n_prefix + 1)])
+    rate = heading_drift_rate(attitude[: n_prefix + 1], solved_R, cg.kf_t[: n_prefix + 1])
+    tau = cg.kf_t - cg.kf_t[0]
+    turned = Rotation.from_rotvec(-rate * tau[:, None] * np.array([0.0, 0.0, 1.0])).as_matrix() @ attitude
+    return _chained(rec, cg, start, config, turned, bias)
+
+
+def _chained(
+    rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray, gyro_bias: np.ndarray
+) -> gtsam.Values:
+    """The chained guess at keyframe attitudes ``attitude`` with every B_k at gyro bias ``gyro_bias`` (rad/s)."""
     vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
     p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
     weight_mag_by_place(cg, p, config)
@@ -123,10 +143,11 @@ def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: 
     if fit is not None:
         values.update(PSI0_KEY, fit[0])
         values.update(HARD_IRON_KEY, fit[1])
+    bias = gtsam.imuBias.ConstantBias(np.zeros(3), np.asarray(gyro_bias, dtype=float))
     zero = gtsam.imuBias.ConstantBias()
     for k in range(len(cg.kf_t)):
         if k:
-            values.insert(B(k), zero)
+            values.insert(B(k), bias)
             if cg.imu2 is not None:
                 values.insert(C(k), zero)
             if cg.has_baro:
@@ -137,6 +158,26 @@ def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: 
             values.update(X(0), gtsam.Pose3(gtsam.Rot3(R[0]), p[0]))
             values.update(V(0), v[0])
     return values
+
+
+def solve_prefix(cg: ClassicalGraph, values: gtsam.Values, n: int, config: GraphConfig) -> gtsam.Values:
+    """The states of keyframes 0..n solved from ``values`` on every factor inside the graph's
+    first n keyframe intervals."""
+    indices = [i for k in range(n) for i in cg.interval_factors[k]] + [i for k in range(n + 1) for i in cg.keyframe_factors[k]]
+    sub = _subgraph(cg, indices)
+    start = copy_keys(values, sub.keyVector())
+    return levenberg_marquardt(
+        sub, start, config.max_iterations, config.rel_tol, batched=cg.batches.restrict(indices), orderings=keyframe_orderings(sub, start.keys())
+    )
+
+
+def heading_drift_rate(attitude: np.ndarray, solved: np.ndarray, t: np.ndarray) -> float:
+    """The rate (rad/s) at which the heading of ``attitude`` (n,3,3) R_W_B runs away from that of
+    ``solved`` (n,3,3) over the times ``t`` (n,) s: the least-squares slope through the first
+    keyframe of heading(attitude) - heading(solved), unwrapped."""
+    diff = np.unwrap(heading(attitude) - heading(solved))
+    tau, diff = t - t[0], diff - diff[0]
+    return float(np.dot(diff, tau) / max(np.dot(tau, tau), 1e-12))
 
 
 def solve_batch(rec: Recording, config: GraphConfig | None = None, progress: bool = False, covariances: bool = False) -> GraphSolution:

@@ -48,13 +48,12 @@ def test_the_constrained_colamd_ordering_ends_on_the_first_keyframe_and_the_glob
 
 @pytest.fixture(scope="module")
 def minute_walk_first_system():
-    """The first damped linear system of graph-fused TLIO +all on a 60-s simulated walk, and its LM stats."""
+    """The first damped linear system of the whole graph of graph-fused TLIO +all on a 60-s simulated walk, and its LM stats."""
     captured: dict = {}
     original = solver.solve_linear
 
     def capture(lin, orderings, state=None):
-        if not captured:
-            captured["orderings"] = list(orderings)
+        if len(lin.keys()) > len(captured.get("keys", ())):  # the first system of the whole graph (after the bias prefix's)
             captured["chol"] = []
             for ordering in orderings:
                 try:

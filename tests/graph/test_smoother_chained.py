@@ -6,16 +6,18 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from gtsam.symbol_shorthand import X
+from gtsam.symbol_shorthand import B, X
 from synthetic import graph_with_true_displacements, kinematic_recording
 
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.estimate.strapdown import initial_state
-from mario_fg.geometry import rotation_from_wxyz
+from mario_fg.geometry import heading, rot_z, rotation_from_wxyz
 from mario_fg.graph.builder import build_graph
 from mario_fg.graph.chained import chained_states, mag_globals
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
-from mario_fg.graph.smoother import solve_graph
+from mario_fg.graph.learned import keyframe_samples
+from mario_fg.graph.smoother import chained_values, heading_drift_rate, solve_graph
+from mario_fg.nets.features import recording_streams
 
 CONFIG = GraphConfig(sensors=SENSOR_SETS["base"])
 
@@ -61,3 +63,37 @@ def test_mag_globals_find_north_and_no_hard_iron_at_the_true_attitude(walk):
     assert psi0 == pytest.approx(np.pi / 2, abs=np.radians(1.0))  # north at azimuth pi/2 (tests.synthetic)
     assert np.linalg.norm(hard_iron) < 1.0
     assert mag_globals(build_graph(rec, start, CONFIG), R, rec.mag.T_B_S[:3, :3], 20.0) is None
+
+
+def test_heading_drift_rate_is_the_slope_of_the_heading_difference():
+    t = np.linspace(0.0, 30.0, 301)
+    solved = np.stack([rot_z(0.2 * np.sin(0.5 * s)) for s in t]) @ rotation_from_wxyz(np.array([0.5, 0.5, 0.5, 0.5])).as_matrix()
+    drifted = np.stack([rot_z(0.004 * s + 3.0) for s in t]) @ solved  # wraps past pi
+    assert heading_drift_rate(drifted, solved, t) == pytest.approx(0.004, abs=1e-9)
+    assert heading_drift_rate(solved, solved, t) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_bias_prefix_takes_the_gyro_bias_and_its_heading_drift_out_of_the_chained_guess():
+    """A gyro bias in the recording makes the IMU attitude's heading run away (as the pipeline's
+    chained guess sees it); a 10-s prefix solve moves the bias guess towards the truth and cuts
+    the chained guess's heading error by more than half over the 30-s walk."""
+    rec = kinematic_recording(duration=30.0)
+    bias_S = np.array([0.003, -0.005, 0.002])
+    rec = replace(rec, imu=replace(rec.imu, gyro=rec.imu.gyro + bias_S))
+    start = initial_state(rec)
+    cg, _, R = graph_with_true_displacements(rec, start, ground_truth_trajectory(rec.ground_truth))
+    st = recording_streams(rec, "imu", q0=start.q)
+    attitude = st.R[np.clip(keyframe_samples(cg.kf_t, rec), 0, len(st) - 1)]
+    plain = chained_values(rec, cg, start, CONFIG, attitude)
+    prefixed = chained_values(rec, cg, start, replace(CONFIG, bias_prefix_s=10.0), attitude)
+    n = len(cg.kf_t)
+
+    def heading_error(values):
+        est = np.stack([values.atPose3(X(k)).rotation().matrix() for k in range(n)])
+        return np.abs(np.unwrap(heading(est) - heading(R)))
+
+    assert heading_error(plain).max() > 0.1
+    assert heading_error(prefixed).max() < 0.5 * heading_error(plain).max()
+    bias_B = rec.imu.T_B_S[:3, :3] @ bias_S
+    assert not plain.atConstantBias(B(n - 1)).gyroscope().any()
+    assert np.linalg.norm(prefixed.atConstantBias(B(n - 1)).gyroscope() - bias_B) < 0.6 * np.linalg.norm(bias_B)
