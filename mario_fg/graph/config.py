@@ -77,7 +77,7 @@ class GraphConfig:
     ``bias_prefix_s`` (0: off; default 30 s): the chained guess first solves the graph's first
     ``bias_prefix_s`` seconds, then chains again with the primary gyro's bias found there as
     every keyframe's guess and the attitudes turned by the heading drift the prefix showed
-    (recordings shorter than twice the prefix are chained once; ``graph.smoother.chained_values``).
+    (recordings shorter than four times the prefix are chained once; ``graph.smoother.chained_values``).
     The IMU attitude's yaw follows the uncorrected gyro: on a 300-s recording with a 5e-3 rad/s
     bias the chained guess was 85 deg off at the end and LM spent 67 iterations turning it.
 

@@ -110,6 +110,12 @@ def initial_values(rec: Recording, cg: ClassicalGraph, start: NavState) -> gtsam
     return values
 
 
+PREFIX_FRACTION_MAX = 0.25
+"""The bias prefix runs only on recordings at least four times its length: on the 60-s speed
+benchmark recording LM took 5 iterations with and without it, and the prefix solve doubled the
+solve's CPU (0.81 -> 1.48 s)."""
+
+
 def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray) -> gtsam.Values:
     """Every state at the chained guess (``graph.chained``): poses at the keyframe attitudes
     ``attitude`` (n,3,3) R_W_B, biases zero, the baro bias as in :func:`initial_values`, psi0 and
@@ -119,7 +125,7 @@ def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: 
     turned by the heading drift the prefix showed (:func:`heading_drift_rate`)."""
     values = _chained(rec, cg, start, config, attitude, np.zeros(3))
     n_prefix = int(round(config.bias_prefix_s * config.keyframe_hz))
-    if n_prefix < 1 or 2 * n_prefix > len(cg.kf_t):
+    if n_prefix < 1 or PREFIX_FRACTION_MAX * len(cg.kf_t) < n_prefix:
         return values
     solved = solve_prefix(cg, values, n_prefix, config)
     bias = np.mean([solved.atConstantBias(B(k)).gyroscope() for k in range(n_prefix + 1)], axis=0)

@@ -76,8 +76,8 @@ def test_heading_drift_rate_is_the_slope_of_the_heading_difference():
 def test_the_bias_prefix_takes_the_gyro_bias_and_its_heading_drift_out_of_the_chained_guess():
     """A gyro bias in the recording makes the IMU attitude's heading run away (as the pipeline's
     chained guess sees it); a 10-s prefix solve moves the bias guess towards the truth and cuts
-    the chained guess's heading error by more than half over the 30-s walk."""
-    rec = kinematic_recording(duration=30.0)
+    the chained guess's heading error by more than half over the 40-s walk."""
+    rec = kinematic_recording(duration=40.0)
     bias_S = np.array([0.003, -0.005, 0.002])
     rec = replace(rec, imu=replace(rec.imu, gyro=rec.imu.gyro + bias_S))
     start = initial_state(rec)
