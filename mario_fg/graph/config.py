@@ -80,6 +80,9 @@ class GraphConfig:
     (recordings shorter than four times the prefix are chained once; ``graph.smoother.chained_values``).
     The IMU attitude's yaw follows the uncorrected gyro: on a 300-s recording with a 5e-3 rad/s
     bias the chained guess was 85 deg off at the end and LM spent 67 iterations turning it.
+    The pipeline turns it off where the chained attitude is the orientation smoother's (networks
+    that read the magnetometer): that heading does not drift with the gyro bias, and on fresh seed
+    880003 network-fused TLIO +all took 10 LM iterations with the prefix and 5 without it (same optimum).
 
     ``mag_cell_m`` (None: off): the magnetometer's heading error is a disturbance that follows
     the place, not the time (``graph.mag_disturbance``): in a batch solve each field-heading row

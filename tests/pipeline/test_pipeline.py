@@ -164,3 +164,16 @@ def test_calibration_file_sets_the_learned_factor_noise(rec, tmp_path):
     moved = estimate(rec, replace(spec, calibration=str(loose))).trajectory.p
     np.testing.assert_array_equal(explicit, shipped)
     assert np.max(np.linalg.norm(moved - shipped, axis=1)) > 0.05
+
+
+@pytest.mark.parametrize("method, sensors, prefix", [("graph-fused", "all", 30.0), ("network-fused", "all", 0.0), ("network-fused", "base", 30.0)])
+def test_the_bias_prefix_is_off_for_the_smoothers_attitude(rec, monkeypatch, method, sensors, prefix):
+    """The gyro-bias prefix takes the IMU attitude's heading drift out of the chained guess; the
+    orientation smoother's attitude (networks that read the magnetometer) has none."""
+    import mario_fg.graph.smoother as smoother
+
+    seen = []
+    solve = smoother.solve_graph
+    monkeypatch.setattr(smoother, "solve_graph", lambda rec_, cg, start, config, *a, **k: seen.append(config.bias_prefix_s) or solve(rec_, cg, start, config, *a, **k))
+    estimate(rec, EstimatorSpec(method, sensors, "tlio"))
+    assert seen == [prefix]
