@@ -56,8 +56,9 @@ class GraphSolution:
     pose_cov: np.ndarray | None = None
     velocity_cov: np.ndarray | None = None
     solver: dict = field(default_factory=dict)
-    """The global solve's Levenberg-Marquardt ``iterations`` and ``stop`` reason, and the most
-    iterations any initialisation chunk used (``chunk_iterations_max``)."""
+    """The global solve's Levenberg-Marquardt ``iterations`` and ``stop`` reason, the most
+    iterations any initialisation chunk used (``chunk_iterations_max``) and the chained guess's
+    bias-prefix solve used (``prefix_iterations``)."""
 
 
 def predict_keyframe(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
@@ -116,18 +117,23 @@ benchmark recording LM took 5 iterations with and without it, and the prefix sol
 solve's CPU (0.81 -> 1.48 s)."""
 
 
-def chained_values(rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray) -> gtsam.Values:
+def chained_values(
+    rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray, stats: dict | None = None
+) -> gtsam.Values:
     """Every state at the chained guess (``graph.chained``): poses at the keyframe attitudes
     ``attitude`` (n,3,3) R_W_B, biases zero, the baro bias as in :func:`initial_values`, psi0 and
     the hard iron fitted at those attitudes (``chained.mag_globals``). With
     ``config.bias_prefix_s`` the graph's first seconds are solved first (:func:`solve_prefix`) and
     the chain is made again with every B_k at the primary gyro bias found there and the attitudes
-    turned by the heading drift the prefix showed (:func:`heading_drift_rate`)."""
+    turned by the heading drift the prefix showed (:func:`heading_drift_rate`); ``stats``, if
+    given, receives the prefix solve's LM ``iterations`` (0 without one)."""
+    stats = {} if stats is None else stats
+    stats["iterations"] = 0
     values = _chained(rec, cg, start, config, attitude, np.zeros(3))
     n_prefix = int(round(config.bias_prefix_s * config.keyframe_hz))
     if n_prefix < 1 or PREFIX_FRACTION_MAX * len(cg.kf_t) < n_prefix:
         return values
-    solved = solve_prefix(cg, values, n_prefix, config)
+    solved = solve_prefix(cg, values, n_prefix, config, stats)
     bias = np.mean([solved.atConstantBias(B(k)).gyroscope() for k in range(n_prefix + 1)], axis=0)
     solved_R = np.stack([solved.atPose3(X(k)).rotation().matrix() for k in range(n_prefix + 1)])
     rate = heading_drift_rate(attitude[: n_prefix + 1], solved_R, cg.kf_t[: n_prefix + 1])
@@ -166,14 +172,14 @@ def _chained(
     return values
 
 
-def solve_prefix(cg: ClassicalGraph, values: gtsam.Values, n: int, config: GraphConfig) -> gtsam.Values:
+def solve_prefix(cg: ClassicalGraph, values: gtsam.Values, n: int, config: GraphConfig, stats: dict | None = None) -> gtsam.Values:
     """The states of keyframes 0..n solved from ``values`` on every factor inside the graph's
-    first n keyframe intervals."""
+    first n keyframe intervals (``stats``: the LM statistics, ``solver.levenberg_marquardt``)."""
     indices = [i for k in range(n) for i in cg.interval_factors[k]] + [i for k in range(n + 1) for i in cg.keyframe_factors[k]]
     sub = _subgraph(cg, indices)
     start = copy_keys(values, sub.keyVector())
     return levenberg_marquardt(
-        sub, start, config.max_iterations, config.rel_tol, batched=cg.batches.restrict(indices), orderings=keyframe_orderings(sub, start.keys())
+        sub, start, config.max_iterations, config.rel_tol, stats, batched=cg.batches.restrict(indices), orderings=keyframe_orderings(sub, start.keys())
     )
 
 
@@ -210,8 +216,9 @@ def solve_graph(
     given and the graph has learned factors; else chunk by chunk (:func:`chunked_values`).
     """
     chained = config.initial_guess == "chained" and attitude is not None and has_learned_rows(cg)
+    prefix: dict = {"iterations": 0}
     if chained:
-        values, chunk_iterations = chained_values(rec, cg, start, config, attitude), 0
+        values, chunk_iterations = chained_values(rec, cg, start, config, attitude, prefix), 0
     else:
         values, chunk_iterations = chunked_values(rec, cg, start, config, progress)
         weight_mag_by_place(cg, np.array([values.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
@@ -220,7 +227,12 @@ def solve_graph(
         cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches, orderings=keyframe_orderings(cg.graph, values.keys())
     )
     solution = _solution(cg, result)
-    solution.solver = {**stats, "chunk_iterations_max": chunk_iterations, "initial_guess": "chained" if chained else "chunks"}
+    solution.solver = {
+        **stats,
+        "chunk_iterations_max": chunk_iterations,
+        "prefix_iterations": prefix["iterations"],
+        "initial_guess": "chained" if chained else "chunks",
+    }
     if stats["stop"] == "max_iterations":
         warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {config.rel_tol:g}", stacklevel=2)
     if covariances:

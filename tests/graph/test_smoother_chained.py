@@ -84,8 +84,11 @@ def test_the_bias_prefix_takes_the_gyro_bias_and_its_heading_drift_out_of_the_ch
     cg, _, R = graph_with_true_displacements(rec, start, ground_truth_trajectory(rec.ground_truth))
     st = recording_streams(rec, "imu", q0=start.q)
     attitude = st.R[np.clip(keyframe_samples(cg.kf_t, rec), 0, len(st) - 1)]
-    plain = chained_values(rec, cg, start, CONFIG, attitude)
-    prefixed = chained_values(rec, cg, start, replace(CONFIG, bias_prefix_s=10.0), attitude)
+    plain_stats: dict = {}
+    prefix_stats: dict = {}
+    plain = chained_values(rec, cg, start, CONFIG, attitude, plain_stats)
+    prefixed = chained_values(rec, cg, start, replace(CONFIG, bias_prefix_s=10.0), attitude, prefix_stats)
+    assert plain_stats["iterations"] == 0 and prefix_stats["iterations"] > 0
     n = len(cg.kf_t)
 
     def heading_error(values):
