@@ -88,6 +88,14 @@ def _hold(values: gtsam.Values, cg: ClassicalGraph, k: int) -> gtsam.NonlinearFa
     return g
 
 
+def span_factors(cg: ClassicalGraph, k0: int, k1: int) -> list[int]:
+    """Indices of the factors inside keyframes k0..k1: those of the intervals k0..k1-1 and of the
+    keyframes k0+1..k1, with keyframe 0's (the priors) when k0 is 0."""
+    indices = [i for k in range(k0, k1) for i in cg.interval_factors[k]]
+    indices += [i for k in range(k0 + 1, k1 + 1) for i in cg.keyframe_factors[k]]
+    return indices + list(cg.keyframe_factors[0]) if k0 == 0 else indices
+
+
 def _subgraph(cg: ClassicalGraph, indices: list[int]) -> gtsam.NonlinearFactorGraph:
     g = gtsam.NonlinearFactorGraph()
     for i in indices:
@@ -175,7 +183,7 @@ def _chained(
 def solve_prefix(cg: ClassicalGraph, values: gtsam.Values, n: int, config: GraphConfig, stats: dict | None = None) -> gtsam.Values:
     """The states of keyframes 0..n solved from ``values`` on every factor inside the graph's
     first n keyframe intervals (``stats``: the LM statistics, ``solver.levenberg_marquardt``)."""
-    indices = [i for k in range(n) for i in cg.interval_factors[k]] + [i for k in range(n + 1) for i in cg.keyframe_factors[k]]
+    indices = span_factors(cg, 0, n)
     sub = _subgraph(cg, indices)
     start = copy_keys(values, sub.keyVector())
     return levenberg_marquardt(
@@ -260,13 +268,9 @@ def chunked_values(
         k1 = min(k0 + per_chunk, n - 1)
         for k in range(k0, k1):
             predict_keyframe(cg, values, k)
-        indices = [i for k in range(k0, k1) for i in cg.interval_factors[k]]
-        indices += [i for k in range(k0 + 1, k1 + 1) for i in cg.keyframe_factors[k]]
-        if k0 == 0:
-            indices += cg.keyframe_factors[0]
-            sub = _subgraph(cg, indices)
-        else:
-            sub = _subgraph(cg, indices)
+        indices = span_factors(cg, k0, k1)
+        sub = _subgraph(cg, indices)
+        if k0 > 0:
             sub.push_back(_hold(values, cg, k0))
             for key in sub.keyVector():
                 symbol = gtsam.Symbol(key)
