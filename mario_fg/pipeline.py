@@ -338,8 +338,8 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
         with stage("streams"):
             source = attitude_source(rec, spec)
             streams = recording_streams(rec, source, q0=start.q)
-            attitude = streams.R if source == "orient" else None  # the AHRS priors' attitude, when it is this one
-            if source == "orient":  # the smoother's heading does not drift with the gyro bias: no prefix to take it out
+            if source == "orient":  # the AHRS priors' attitude; its heading does not drift with the gyro bias: no prefix
+                attitude = streams.R
                 config = replace(config, bias_prefix_s=0.0)
     with stage("graph"):
         cg = build_graph(rec, start, config, attitude)

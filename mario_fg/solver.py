@@ -24,9 +24,7 @@ LAMBDA_MIN = 1e-12
 LAMBDA_MAX = 1e8
 
 
-def solve_linear(
-    lin: gtsam.GaussianFactorGraph, orderings: gtsam.Ordering | Sequence[gtsam.Ordering], state: dict | None = None
-) -> gtsam.VectorValues:
+def solve_linear(lin: gtsam.GaussianFactorGraph, orderings: Sequence[gtsam.Ordering], state: dict | None = None) -> gtsam.VectorValues:
     """The least-squares solution of ``lin``: Cholesky on each of ``orderings`` in turn, QR on the
     last one when Cholesky failed on all.
 
@@ -38,7 +36,6 @@ def solve_linear(
     the iterates barely change (on a 300-s learned graph every COLAMD solve after the first
     failed, near the same variable), so each further attempt was a wasted factorisation.
     """
-    orderings = [orderings] if isinstance(orderings, gtsam.Ordering) else list(orderings)
     state = {} if state is None else state
     while not state.get("qr"):
         try:

@@ -51,7 +51,7 @@ def _reference_lm(graph, values, max_iterations, rel_tol):
         while True:
             damped = lin.clone()
             damped.push_back(_fresh_damping(values, lam))
-            delta = solver.solve_linear(damped, ordering)
+            delta = solver.solve_linear(damped, [ordering])
             predicted = model_err - lin.error(delta)
             tol = rel_tol * max(err, 1e-12)
             if predicted <= tol:
@@ -80,8 +80,8 @@ def test_reweighted_damping_solves_like_fresh_factors(lam):
     damping.damped(lin, 5.0)  # a previous step's weights must not leak into this one
     fresh = lin.clone()
     fresh.push_back(_fresh_damping(values, lam))
-    a = solver.solve_linear(damping.damped(lin, lam), ordering)
-    b = solver.solve_linear(fresh, ordering)
+    a = solver.solve_linear(damping.damped(lin, lam), [ordering])
+    b = solver.solve_linear(fresh, [ordering])
     scale = max(np.abs(b.at(key)).max() for key in values.keys())
     for key in values.keys():
         np.testing.assert_allclose(a.at(key), b.at(key), rtol=0.0, atol=1e-12 * scale)
@@ -125,12 +125,12 @@ def test_after_a_cholesky_failure_the_solves_of_one_run_go_to_qr():
     with pytest.raises(RuntimeError):
         singular.optimize(ordering)
     state: dict = {}
-    solver.solve_linear(singular, ordering, state)
+    solver.solve_linear(singular, [ordering], state)
     assert state["qr"]
     graph, values = _problem()
     lin = graph.linearize(values)
     order = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
-    qr, chol = solver.solve_linear(lin, order, state), solver.solve_linear(lin, order)
+    qr, chol = solver.solve_linear(lin, [order], state), solver.solve_linear(lin, [order])
     assert qr.equals(lin.optimize(order, gtsam.EliminateQR), 0.0)
     for key in values.keys():
         np.testing.assert_allclose(qr.at(key), chol.at(key), rtol=0.0, atol=1e-9)
