@@ -9,7 +9,7 @@ recordings (files, or ``seed:N``: a fresh 300-s ``mixed`` simulation), each grap
 (default TLIO / AirIO, Base / +All) runs through ``mario_fg.pipeline.estimate`` with the
 protocol's true start state (``init_from_truth=True``) once per guess: ``chunks``
 (``GraphConfig.initial_guess``), ``chained`` (``graph.chained``, no bias prefix) and ``prefix``
-(chained after the ``bias_prefix_s`` solve, the default). Recorded per run: ATE (m), LM iterations and
+(chained after the ``bias_prefix_s`` solve, the default). Recorded per run: ATE (m), LM iterations (of the whole graph; the prefix's apart) and
 stop reason, the final graph error, whether the solves fell back to QR, and CPU seconds (``time.process_time``, one
 thread; total and solve stage). An 8-s simulated warm-up per variant (seed 1101, never a protocol
 recording) keeps imports and model loading out of the timings. Tune on ``val``; ``test`` is
@@ -50,7 +50,7 @@ def _run(rec, backbone: str, sensors: str, guess: str) -> dict:
     cpu = time.process_time() - c0
     solver = est.solution.solver
     return {"backbone": backbone, "sensors": sensors, "initial_guess": guess, "ate_m": score(est.trajectory, rec)["ate"],
-            "lm_iterations": solver["iterations"], "lm_stop": solver["stop"], "qr": solver.get("qr"), "final_error": est.solution.final_error,
+            "lm_iterations": solver["iterations"], "prefix_iterations": solver.get("prefix_iterations", 0), "lm_stop": solver["stop"], "qr": solver.get("qr"), "final_error": est.solution.final_error,
             "cpu_s": cpu, "solve_cpu_s": est.cpu_timings["solve"]}
 
 
