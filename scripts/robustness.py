@@ -8,8 +8,9 @@ Two parts, both on fresh simulated ``mixed`` recordings (seeds never tuned on):
 2. **Estimates**: for each fault (``mario_fg.sim.faults``, at the middle of the recording), the
    classical graph (+all, ``CLASSICAL``) and graph-fused TLIO (+all) through
    ``mario_fg.pipeline.estimate`` (benchmark protocol: start state from the truth, no alignment)
-   on the clean recording (every protection on), on the faulty one with the protection aimed at the fault
-   off (``GraphConfig.without_protection(name)``) and on the faulty one with every protection on.
+   on the clean recording (the method's defaults), and on the faulty one three times: with the
+   protection aimed at the fault off (``GraphConfig.without_protection(name)``, the rest on), with
+   the method's defaults (what a user gets), and with every protection on.
 
     python scripts/robustness.py --seeds 9201 --duration 90 --fa-seeds 9301 9302 9303 9304 9305 9306 --fa-duration 300 --jobs 2
 
@@ -68,8 +69,11 @@ PROTECTIONS_ON = {
 
 
 def config_for(method: str, fault: str, label: str, duration: float) -> GraphConfig:
-    """``on``: the method's settings with every protection on; ``off``: the fault's protection off (all of them for ``clean``)."""
-    on = replace(CLASSICAL if method == "classical" else GraphConfig(), **PROTECTIONS_ON)
+    """``default``: the method's defaults; ``on``: every protection on; ``off``: the fault's protection off (all of them for ``clean``)."""
+    default = CLASSICAL if method == "classical" else GraphConfig()
+    if label == "default":
+        return default
+    on = replace(default, **PROTECTIONS_ON)
     if label == "on":
         return on
     return on.without_protection() if fault == "clean" else on.without_protection(faults_at(duration / 2)[fault][1])
@@ -124,7 +128,7 @@ def _mean(rows: list[dict], fault: str, label: str, method: str, key: str) -> fl
 def _fired(rows: list[dict], fault: str, method: str) -> str:
     found: dict[str, list[int]] = {}
     for r in rows:
-        if r["fault"] == fault and r["config"] == "on" and r["method"] == method:
+        if r["fault"] == fault and r["config"] == "default" and r["method"] == method:
             for k, v in r["detections"].items():
                 if k.startswith(("imu_gyro", "imu_accel", "baro_step", "mag_rejected", "imu_gap")):
                     found.setdefault(k, []).append(v)
@@ -132,17 +136,20 @@ def _fired(rows: list[dict], fault: str, method: str) -> str:
 
 
 def table(rows: list[dict], method: str, duration: float) -> list[str]:
-    head = "| fault (protection) | " + " | ".join(f"{n} clean | {n} off | {n} on" for n in ("ATE m", "ATE-V m", "heading °")) + " | fired |"
-    lines = [head, "|" + "---|" * 11]
+    """One row per fault: clean, off, default and all-on columns for ATE, ATE-V and heading, and default ATE / clean ATE."""
+    head = "| fault (protection) | " + " | ".join(f"{n} clean | {n} off | {n} default | {n} all on" for n in ("ATE m", "ATE-V m", "heading °"))
+    lines = [head + " | default / clean ATE | fired (default) |", "|" + "---|" * 15]
     for fault in ("clean", *faults_at(duration / 2)):
         name = "clean (all off)" if fault == "clean" else f"{fault} ({faults_at(duration / 2)[fault][1]})"
         cells = []
         for key in METRICS[:3]:
-            clean = _mean(rows, "clean", "on", method, key)
+            clean = _mean(rows, "clean", "default", method, key)
             off = _mean(rows, fault, "off", method, key)
+            default = clean if fault == "clean" else _mean(rows, fault, "default", method, key)
             on = clean if fault == "clean" else _mean(rows, fault, "on", method, key)
-            cells += [f"{clean:.2f}", f"{off:.2f}", f"**{on:.2f}**" if on < off else f"{on:.2f}"]
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {_fired(rows, fault, method)} |")
+            cells += [f"{clean:.2f}", f"{off:.2f}", f"**{default:.2f}**" if default < off else f"{default:.2f}", f"{on:.2f}"]
+        ratio = _mean(rows, fault, "default", method, "ate") / _mean(rows, "clean", "default", method, "ate")
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {ratio:.2f} | {_fired(rows, fault, method)} |")
     return lines
 
 
@@ -169,7 +176,7 @@ def main() -> None:
     a = parser.parse_args()
     det_jobs = [(s, a.fa_duration, f) for s in a.fa_seeds for f in ("clean",)] + [(a.fa_seeds[0], a.fa_duration, f) for f in DETECTABLE]
     faults = list(faults_at(a.duration / 2))
-    runs = [("clean", "on"), ("clean", "off")] + [(f, c) for f in faults for c in ("off", "on")]
+    runs = [("clean", "default"), ("clean", "off")] + [(f, c) for f in faults for c in ("off", "default", "on")]
     jobs = [(s, a.duration, f, c, m) for s in a.seeds for f, c in runs for m in a.methods]
     t0 = time.perf_counter()
     det, rows = previous(a) if a.resume else ([], [])
@@ -230,10 +237,11 @@ def report(a: argparse.Namespace, det: list[dict], rows: list[dict], n_jobs: int
         "",
         "## Estimates (benchmark protocol: start from the truth, no alignment)",
         "",
-        "Columns: **clean** = clean recording, every protection on; **off** = faulty, the protection named in brackets",
-        "off, the others on (the *clean* row: all protections off on the clean recording); **on** = faulty, every",
-        "protection on. Defaults (`GraphConfig`) are stated in docs/robustness.md.",
-        "Means over seeds; bold where *on* beats *off*. `fired`: detections of the *on* run.",
+        "Columns: **clean** = clean recording, the method's defaults; **off** = faulty, the protection named in brackets",
+        "off, the others on (the *clean* row: all protections off on the clean recording); **default** = faulty, the",
+        "method's defaults (what `mario-fg estimate` does); **all on** = faulty, every protection on (also those off by",
+        "default). Defaults (`GraphConfig`) are stated in docs/robustness.md. The target of issue 16 is default / clean",
+        "ATE <= 1.2. Means over seeds; bold where *default* beats *off*. `fired`: detections of the *default* run.",
         "",
         "### Classical graph (+all: second IMU, barometer, magnetometer, pedestrian model)",
         "",
