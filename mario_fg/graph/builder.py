@@ -173,6 +173,10 @@ class ClassicalGraph:
     """Fault protections that fired: counts of flagged intervals or rejected samples."""
     learned_vertical: bool = True
     """Whether learned factors added later keep their vertical component (``graph.learned``)."""
+    baro_walk: dict[int, int] = field(default_factory=dict)
+    """Keyframe interval -> index of its baro-bias random-walk factor (widened by ``graph.learned``'s drift test)."""
+    config: GraphConfig = field(default_factory=GraphConfig)
+    """The configuration the graph was built with."""
     batches: FactorBatches = field(default_factory=FactorBatches)
     """The graph's custom factors by family, for the solver's batched linearisation (``factors.batched``)."""
 
@@ -234,6 +238,7 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         has_baro=use_baro,
         has_mag=use_mag,
         learned_vertical=not use_baro or config.learned_vertical_with_baro,
+        config=config,
     )
     cg.interval_factors = [[] for _ in range(n - 1)]
     cg.keyframe_factors = [[] for _ in range(n)]
@@ -302,6 +307,7 @@ def _add_baro(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> N
             continue
         dt = float(kf_t[k] - kf_t[k - 1])
         rw = config.baro_step_sigma_m / np.sqrt(dt) if steps[k - 1] else config.baro_bias_rw
+        cg.baro_walk[k - 1] = cg.graph.size()
         add(factors.random_walk_factor(baro_bias_key(k - 1), baro_bias_key(k), rw, dt), bucket)
 
 

@@ -117,6 +117,11 @@ class GraphConfig:
     * ``baro_step_test``: a keyframe-to-keyframe baro altitude jump the IMU does not explain
       (over ``baro_step_k_sigma`` robust sigmas and ``baro_step_min_m``) lets the baro bias
       jump there (random-walk sigma ``baro_step_sigma_m`` for that interval).
+    * ``baro_drift_test`` (learned graphs with a barometer): where, over ``baro_drift_window_s``,
+      the baro altitude change and the learned factors' vertical displacement differ by more
+      than ``baro_drift_min_rate_mps`` x the window (a weather front, air handling), the baro
+      bias walks with ``baro_drift_sigma_m`` (m/sqrt(s)) and the learned factors inside keep their
+      vertical: the network carries the altitude there (``graph.learned``).
     * ``bias_jump_test`` (with the second IMU; **off by default**): a jump of the two IMUs'
       gyro or accelerometer bias difference lets that sensor's bias jump in that interval, on
       both IMUs (sigmas ``bias_jump_gyro_sigma`` rad/s, ``bias_jump_accel_sigma`` m/s^2); floors
@@ -166,6 +171,10 @@ class GraphConfig:
     baro_step_k_sigma: float = 6.0
     baro_step_min_m: float = 0.3
     baro_step_sigma_m: float = 5.0
+    baro_drift_test: bool = True
+    baro_drift_window_s: float = 60.0
+    baro_drift_min_rate_mps: float = 0.05
+    baro_drift_sigma_m: float = 0.5
     bias_jump_test: bool = False
     bias_jump_k_sigma: float = 6.0
     bias_jump_min_gyro_rads: float = 0.01
@@ -222,6 +231,7 @@ class GraphConfig:
 PROTECTIONS: dict[str, dict] = {
     "mag": {"mag_robust": None, "mag_max_norm_dev_frac": float("inf"), "mag_gate_field": False},
     "baro_step": {"baro_step_test": False},
+    "baro_drift": {"baro_drift_test": False},
     "bias_jump": {"bias_jump_test": False},
     "gaps": {"bridge_gaps": False},
     "clock": {"align_imu2_clock": False},

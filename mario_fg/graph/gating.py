@@ -11,6 +11,11 @@ All run before the solve, from the raw streams, so they cost a few vectorised pa
   the IMU's vertical displacement (specific force along the local up, its 1 s mean removed,
   integrated twice) are locally constant for any head motion; an increment far (robust
   k-sigma) from its neighbours' median is a pressure step (door, HVAC) not a movement.
+* Barometer (``baro_drift_intervals``, learned graphs): over any ``window_s`` the barometric
+  altitude change minus the learned factors' vertical displacement is the baro bias change
+  plus the network's vertical error (about +-1.5 m per minute on simulated walks); more than
+  ``min_rate`` x ``window_s`` is a pressure drift no head motion explains (a weather front,
+  building air handling).
 * IMU (``bias_jump_intervals``): with two IMUs on one rigid body the difference of their
   body-frame angular rates (rad/s) and body-origin specific forces (m/s^2) is the bias
   difference plus their relative scale / misalignment times the motion (fitted over the
@@ -177,6 +182,32 @@ def baro_step_intervals(
     dev = r - local
     threshold = max(k_sigma * robust_sigma(dev), min_step_m)
     return _dilate(np.abs(dev) > threshold)
+
+
+def baro_drift_intervals(
+    kf_t: np.ndarray, altitude: np.ndarray, reference: np.ndarray, measured: np.ndarray, window_s: float, min_rate_mps: float
+) -> np.ndarray:
+    """Boolean per keyframe interval: inside a window of ``window_s`` (s) over which the
+    barometric altitude change (m) and that of an independent vertical ``reference`` (m, at the
+    keyframes) differ by more than ``min_rate_mps`` x ``window_s``. Only windows whose intervals
+    are at least half ``measured`` (the reference is known there) are tested."""
+    n = len(kf_t)
+    flags = np.zeros(max(n - 1, 0), dtype=bool)
+    if n < 2:
+        return flags
+    end = np.searchsorted(kf_t, kf_t + window_s)
+    start = np.flatnonzero(end < n)
+    if not len(start):
+        return flags
+    end = end[start]
+    covered = np.concatenate([[0], np.cumsum(measured)])
+    enough = (covered[end] - covered[start]) >= 0.5 * (end - start)
+    d = altitude - reference
+    bad = enough & (np.abs(d[end] - d[start]) > min_rate_mps * window_s)
+    marks = np.zeros(n, dtype=int)
+    np.add.at(marks, start[bad], 1)
+    np.add.at(marks, end[bad], -1)
+    return np.cumsum(marks)[:-1] > 0
 
 
 def _dilate(flags: np.ndarray) -> np.ndarray:
