@@ -2,8 +2,8 @@
 
 Two parts, both on fresh simulated ``mixed`` recordings (seeds never tuned on):
 
-1. **False alarms**: the fault detectors (two-IMU bias-jump test, baro step test, magnetometer
-   field gate) on ``--fa-seeds`` fault-free recordings of ``--fa-duration`` s, and the same
+1. **False alarms**: the fault detectors (two-IMU bias-jump test, baro step test, baro drift test
+   against TLIO's vertical, magnetometer field gate) on ``--fa-seeds`` fault-free recordings of ``--fa-duration`` s, and the same
    recordings with each detectable fault injected at the middle: what fires where.
 2. **Estimates**: for each fault (``mario_fg.sim.faults``, at the middle of the recording), the
    classical graph (+all, ``CLASSICAL``) and graph-fused TLIO (+all) through
@@ -34,6 +34,8 @@ from mario_fg.atomic import write_report
 from mario_fg.graph import gating
 from mario_fg.graph.builder import _window_mean, keyframe_times
 from mario_fg.graph.config import CLASSICAL, PROTECTIONS, GraphConfig
+from mario_fg.graph.learned import keyframe_samples, learned_measurements, measurement_up, vertical_reference
+from mario_fg.nets.features import recording_streams
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
 from mario_fg.sim import simulate_recording
@@ -47,7 +49,7 @@ def faults_at(t: float) -> dict:
     """Fault name -> (fault at time ``t`` s, the protection (``graph.config.PROTECTIONS``) aimed at it)."""
     return {
         "mag-steel": (MagDisturbance(t_start_s=t, duration_s=8.0, field_w_ut=(40.0, -30.0, 20.0)), "mag"),
-        "weather-front": (WeatherFront(t_start_s=10.0, duration_s=180.0, delta_pa=-300.0), "baro_step"),
+        "weather-front": (WeatherFront(t_start_s=10.0, duration_s=180.0, delta_pa=-300.0), "baro_drift"),
         "pressure-step": (PressureStep(t_s=t, step_pa=12.0), "baro_step"),
         "imu-bias-jump": (ImuBiasJump(stream="imu", t_s=t, accel_mps2=(0.3, 0.0, 0.0), gyro_rads=(0.0, 0.02, 0.0)), "bias_jump"),
         "imu2 gyro jump": (ImuBiasJump(stream="imu2", t_s=t, accel_mps2=(0.0, 0.0, 0.0), gyro_rads=(0.0, 0.0, 0.02)), "bias_jump"),
@@ -56,13 +58,13 @@ def faults_at(t: float) -> dict:
     }
 
 
-DETECTABLE = ("mag-steel", "pressure-step", "imu-bias-jump", "imu2 gyro jump")
+DETECTABLE = ("mag-steel", "weather-front", "pressure-step", "imu-bias-jump", "imu2 gyro jump")
 METHODS = ("classical", "graph-fused")
 METRICS = ("ate", "ate_v", "heading_rmse_deg", "rot_rmse_deg")
 
 
 PROTECTIONS_ON = {
-    "mag_robust": "cauchy", "mag_max_norm_dev_frac": 0.5, "mag_gate_field": True, "baro_step_test": True,
+    "mag_robust": "cauchy", "mag_max_norm_dev_frac": 0.5, "mag_gate_field": True, "baro_step_test": True, "baro_drift_test": True,
     "bias_jump_test": True, "bridge_gaps": True, "align_imu2_clock": True,
 }
 """Every protection on (whatever the defaults are), so that the table compares on with off."""
@@ -95,12 +97,18 @@ def detect(job: tuple[int, float, str]) -> dict:
     half = 0.5 / c.keyframe_hz
     alt = factors.isa_altitude_from_pressure(np.array([_window_mean(rec.baro.t, rec.baro.pressure, t - half, t + half) for t in kf]))
     steps = gating.baro_step_intervals(kf, alt, rec.imu, c.baro_step_k_sigma, c.baro_step_min_m)
+    st = recording_streams(rec, "imu", q0=rec.ground_truth.q[0])
+    ends = keyframe_samples(kf, rec)
+    meas = learned_measurements(st, ends, "tlio-base", c.keyframe_hz)
+    reference, measured = vertical_reference(meas, measurement_up(meas, st, ends), kf)
+    drift = gating.baro_drift_intervals(kf, alt, reference, measured, c.baro_drift_window_s, c.baro_drift_min_rate_mps)
     gate = gating.mag_field_gate(rec.mag.field, rec.mag.T_B_S[:3, :3], gating.up_in_body(rec.imu, rec.mag.t), c.mag_gate_norm_tol_frac, c.mag_gate_dip_tol_deg)
     t_int = kf[:-1]
     return {
         "seed": seed, "duration_s": duration, "fault": fault,
         "gyro_jump_s": t_int[jumps.gyro].round(1).tolist(), "accel_jump_s": t_int[jumps.accel].round(1).tolist(),
         "baro_step_s": t_int[steps].round(1).tolist(),
+        "baro_drift_span_s": [round(float(t_int[drift].min()), 1), round(float(kf[1:][drift].max()), 1)] if drift.any() else [],
         "mag_rejected": int((~gate.keep).sum()), "mag_samples": int(len(gate.keep)),
         "mag_rejected_in_fault": int((~gate.keep[(rec.mag.t >= duration / 2) & (rec.mag.t < duration / 2 + 8.0)]).sum()) if fault == "mag-steel" else None,
         "peak_gyro_rads": jumps.peak_gyro_rads, "peak_accel_mps2": jumps.peak_accel_mps2,
@@ -154,11 +162,13 @@ def table(rows: list[dict], method: str, duration: float) -> list[str]:
 
 
 def fa_table(det: list[dict]) -> list[str]:
-    lines = ["| recording | gyro jump at (s) | accel jump at (s) | baro step at (s) | mag rejected | peak gyro / accel jump statistic |", "|---|---|---|---|---|---|"]
+    lines = ["| recording | gyro jump at (s) | accel jump at (s) | baro step at (s) | baro drift span (s) | mag rejected | peak gyro / accel jump statistic |",
+             "|---|---|---|---|---|---|---|"]
     for d in sorted(det, key=lambda d: (d["fault"] != "clean", d["fault"], d["seed"])):
         fmt = lambda v: ", ".join(f"{x:g}" for x in v) or "none"  # noqa: E731
         mag = f"{d['mag_rejected']} / {d['mag_samples']}" + (f" ({d['mag_rejected_in_fault']} in the 8 s fault)" if d["mag_rejected_in_fault"] is not None else "")
-        lines.append(f"| {d['fault']} seed {d['seed']} | {fmt(d['gyro_jump_s'])} | {fmt(d['accel_jump_s'])} | {fmt(d['baro_step_s'])} | {mag} | "
+        drift = "-".join(f"{x:g}" for x in d["baro_drift_span_s"]) or "none"
+        lines.append(f"| {d['fault']} seed {d['seed']} | {fmt(d['gyro_jump_s'])} | {fmt(d['accel_jump_s'])} | {fmt(d['baro_step_s'])} | {drift} | {mag} | "
                      f"{d['peak_gyro_rads']:.4f} rad/s / {d['peak_accel_mps2']:.3f} m/s² |")
     return lines
 
@@ -186,7 +196,8 @@ def main() -> None:
     with Pool(a.jobs, initializer=single_thread) as pool:
         for d in pool.imap_unordered(detect, det_jobs):
             det.append(d)
-            print(f"detect {d['fault']:>16} seed {d['seed']}: gyro {d['gyro_jump_s']} accel {d['accel_jump_s']} baro {d['baro_step_s']} mag {d['mag_rejected']}", flush=True)
+            print(f"detect {d['fault']:>16} seed {d['seed']}: gyro {d['gyro_jump_s']} accel {d['accel_jump_s']} baro {d['baro_step_s']} "
+                  f"drift {d['baro_drift_span_s']} mag {d['mag_rejected']}", flush=True)
         for r in pool.imap_unordered(run_one, jobs):
             rows.append(r)
             print(f"{r['seed']} {r['fault']:>16} {r['config']:>3} {r['method']:>11} ATE {r['ate']:8.2f} ATE-V {r['ate_v']:6.2f} "

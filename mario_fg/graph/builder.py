@@ -168,6 +168,8 @@ class ClassicalGraph:
     interval_factors: list[list[int]] = field(default_factory=list)
     keyframe_factors: list[list[int]] = field(default_factory=list)
     stillness: np.ndarray | None = None
+    pedestrian_still: np.ndarray | None = None
+    """Boolean per keyframe interval: inside a still window of the pedestrian model (``graph.pedestrian``)."""
     baro_altitude: np.ndarray | None = None
     detections: dict[str, int] = field(default_factory=dict)
     """Fault protections that fired: counts of flagged intervals or rejected samples."""
@@ -298,6 +300,14 @@ def _add_baro(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> N
         steps = gating.baro_step_intervals(kf_t, cg.baro_altitude, rec.imu, config.baro_step_k_sigma, config.baro_step_min_m)
         steps &= measured[1:] & measured[:-1]
         cg.detections["baro_step_intervals"] = int(steps.sum())
+    drift = np.zeros(len(kf_t) - 1, dtype=bool)
+    if config.baro_drift_test and cg.pedestrian_still is not None:
+        still = cg.pedestrian_still & measured[1:] & measured[:-1]
+        drift = gating.baro_drift_intervals(
+            kf_t, cg.baro_altitude, np.zeros(len(kf_t)), still, config.baro_drift_window_s, config.baro_drift_min_rate_mps,
+            config.baro_drift_min_still_frac,
+        )
+        cg.detections["baro_drift_intervals"] = int(drift.sum())
     cg.detections["baro_unmeasured_keyframes"] = int((~measured).sum())
     for k, p in enumerate(pressure):
         bucket = cg.keyframe_factors[k]
@@ -306,7 +316,7 @@ def _add_baro(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> N
         if k == 0:
             continue
         dt = float(kf_t[k] - kf_t[k - 1])
-        rw = config.baro_step_sigma_m / np.sqrt(dt) if steps[k - 1] else config.baro_bias_rw
+        rw = config.baro_step_sigma_m / np.sqrt(dt) if steps[k - 1] else config.baro_drift_sigma_m if drift[k - 1] else config.baro_bias_rw
         cg.baro_walk[k - 1] = cg.graph.size()
         add(factors.random_walk_factor(baro_bias_key(k - 1), baro_bias_key(k), rw, dt), bucket)
 

@@ -121,15 +121,18 @@ class GraphConfig:
       the baro altitude change and the learned factors' vertical displacement differ by more
       than ``baro_drift_min_rate_mps`` x the window (a weather front, air handling), the baro
       bias walks with ``baro_drift_sigma_m`` (m/sqrt(s)) and the learned factors inside keep their
-      vertical: the network carries the altitude there (``graph.learned``).
-    * ``bias_jump_test`` (with the second IMU; **off by default**): a jump of the two IMUs'
-      gyro or accelerometer bias difference lets that sensor's bias jump in that interval, on
-      both IMUs (sigmas ``bias_jump_gyro_sigma`` rad/s, ``bias_jump_accel_sigma`` m/s^2); floors
-      ``bias_jump_min_*``. The test no longer fires on fault-free recordings, but widening
-      hurt more than it helped on faulty ones (results/robustness.md, seed 9201: an IMU2 gyro
-      jump, classical +all 4.51 m unprotected against 67.3 m protected, graph-fused TLIO 3.23
-      vs 3.91 m; a primary-IMU jump, graph-fused 2.90 vs 3.65 m, classical heading 1.5 vs
-      6.6 deg): without knowing which IMU jumped, freeing both lets the graph move the wrong one.
+      vertical: the network carries the altitude there (``graph.learned``). In the classical graph
+      the reference is the pedestrian model's still windows (no vertical motion), tested where
+      they cover ``baro_drift_min_still_frac`` of the window.
+    * ``bias_jump_test`` (with the second IMU; on in the learned graphs, off in ``CLASSICAL``): a
+      jump of the two IMUs' gyro or accelerometer bias difference lets that sensor's bias jump in
+      that interval, on both IMUs (sigmas ``bias_jump_gyro_sigma`` rad/s,
+      ``bias_jump_accel_sigma`` m/s^2); floors ``bias_jump_min_*``; not within 2 s of a dropout.
+      No false alarm on 16 fault-free 5-min recordings. Measured on seed 9401 (300 s, jumps at
+      150 s, scripts/robustness.py): graph-fused TLIO +all 10.79 -> 9.23 m (primary IMU, heading
+      5.8 -> 0.5 deg) and 12.70 -> 9.04 m (IMU2 gyro), clean 8.73 m; classical +all 10.85 ->
+      12.61 m and 11.38 -> 12.17 m, clean 11.73 m: the learned displacements tell which IMU
+      jumped, the pedestrian model's coarse steps do not.
     * ``bridge_gaps``: keyframes continue every 1/keyframe_hz s through a primary-IMU
       dropout; IMU intervals overlapping a hole of over ``gap_factor`` sample periods are
       preintegrated with the noise densities of unknown head motion (``gap_*_noise_density``);
@@ -175,7 +178,8 @@ class GraphConfig:
     baro_drift_window_s: float = 60.0
     baro_drift_min_rate_mps: float = 0.05
     baro_drift_sigma_m: float = 0.5
-    bias_jump_test: bool = False
+    baro_drift_min_still_frac: float = 0.1
+    bias_jump_test: bool = True
     bias_jump_k_sigma: float = 6.0
     bias_jump_min_gyro_rads: float = 0.01
     bias_jump_min_accel_mps2: float = 0.16
@@ -239,5 +243,5 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True)
-"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model."""
+CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_test=False)
+"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, no bias-jump test."""

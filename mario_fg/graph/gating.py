@@ -185,12 +185,19 @@ def baro_step_intervals(
 
 
 def baro_drift_intervals(
-    kf_t: np.ndarray, altitude: np.ndarray, reference: np.ndarray, measured: np.ndarray, window_s: float, min_rate_mps: float
+    kf_t: np.ndarray,
+    altitude: np.ndarray,
+    reference: np.ndarray,
+    measured: np.ndarray,
+    window_s: float,
+    min_rate_mps: float,
+    min_coverage: float = 0.5,
 ) -> np.ndarray:
     """Boolean per keyframe interval: inside a window of ``window_s`` (s) over which the
-    barometric altitude change (m) and that of an independent vertical ``reference`` (m, at the
-    keyframes) differ by more than ``min_rate_mps`` x ``window_s``. Only windows whose intervals
-    are at least half ``measured`` (the reference is known there) are tested."""
+    barometric altitude (m, at the keyframes) rises or falls faster than an independent vertical
+    ``reference`` (m, at the keyframes) by more than ``min_rate_mps``. Only the ``measured``
+    intervals (where the reference is known) count, and a window is tested when they cover at
+    least ``min_coverage`` of it."""
     n = len(kf_t)
     flags = np.zeros(max(n - 1, 0), dtype=bool)
     if n < 2:
@@ -200,10 +207,13 @@ def baro_drift_intervals(
     if not len(start):
         return flags
     end = end[start]
-    covered = np.concatenate([[0], np.cumsum(measured)])
-    enough = (covered[end] - covered[start]) >= 0.5 * (end - start)
-    d = altitude - reference
-    bad = enough & (np.abs(d[end] - d[start]) > min_rate_mps * window_s)
+    dt = np.diff(kf_t)
+    seen = np.concatenate([[0.0], np.cumsum(np.where(measured, dt, 0.0))])
+    gap = np.concatenate([[0.0], np.cumsum(np.where(measured, np.diff(altitude - reference), 0.0))])
+    time = seen[end] - seen[start]
+    enough = time >= min_coverage * (kf_t[end] - kf_t[start])
+    rate = (gap[end] - gap[start]) / np.maximum(time, 1e-9)
+    bad = enough & (np.abs(rate) > min_rate_mps)
     marks = np.zeros(n, dtype=int)
     np.add.at(marks, start[bad], 1)
     np.add.at(marks, end[bad], -1)
@@ -286,8 +296,9 @@ def bias_jump_intervals(
     Both IMUs at the body origin, averaged in ``bin_s`` bins; their difference minus the fitted
     relative scale and misalignment (:func:`_relative_residual`); the jump of its median between
     the ``window_s`` before and after each keyframe, kept where it is the largest within
-    ``window_s`` and over robust ``k_sigma`` and the floor. Refitted with the detected jumps as
-    steps until the detections repeat (at most 3 fits).
+    ``window_s`` and over robust ``k_sigma`` and the floor, and not within ``window_s`` of a bin
+    that either IMU has no sample in (a dropout's empty bins would read as a jump). Refitted
+    with the detected jumps as steps until the detections repeat (at most 3 fits).
     """
     n_int = max(len(kf_t) - 1, 0)
     none = BiasJumps(np.zeros(n_int, dtype=bool), np.zeros(n_int, dtype=bool))
@@ -296,9 +307,11 @@ def bias_jump_intervals(
     n = int(round(window_s / bin_s))
     if len(edges) < 2 * n + 2 or len(kf_t) < 2:
         return none
-    w1, f1 = _bin_means(a, edges)
-    w2, f2 = _bin_means(b, edges)
+    empty = (np.diff(np.searchsorted(a.t, edges)) == 0) | (np.diff(np.searchsorted(b.t, edges)) == 0)
+    empty = maximum_filter1d(empty.astype(np.uint8), 11, mode="nearest") > 0  # the lever-arm term's differentiated gyro spikes at a hole's edges
+    w1, f1, w2, f2 = (_fill_bins(x, empty) for x in (*_bin_means(a, edges), *_bin_means(b, edges)))
     at = np.searchsorted(0.5 * (edges[1:] + edges[:-1]), kf_t)
+    near_hole = maximum_filter1d(empty.astype(np.uint8), 2 * n + 1, mode="nearest")[np.clip(at, 0, len(empty) - 1)] > 0
     per_window = max(int(round(window_s / float(np.median(np.diff(kf_t))))), 1)
     out = []
     for x1, x2, floor in ((w1, w2, min_gyro_rads), (f1, f2, min_accel_mps2)):
@@ -306,12 +319,20 @@ def bias_jump_intervals(
         for _ in range(3):
             jump = _median_jump(_relative_residual(x1, x2, at[flags]), at, n)
             peak = jump >= maximum_filter1d(jump, 2 * per_window + 1, mode="nearest")
-            new = peak & (jump > max(k_sigma * robust_sigma(jump), floor))
+            new = peak & (jump > max(k_sigma * robust_sigma(jump), floor)) & ~near_hole
             if np.array_equal(new, flags):
                 break
             flags = new
         out.append((_dilate(flags[:-1]), float(jump.max())))
     return BiasJumps(gyro=out[0][0], accel=out[1][0], peak_gyro_rads=out[0][1], peak_accel_mps2=out[1][1])
+
+
+def _fill_bins(x: np.ndarray, empty: np.ndarray) -> np.ndarray:
+    """Bin means (N,3) with the ``empty`` bins linearly interpolated from the others (the relative fit must not see a hole's zeros)."""
+    if not empty.any() or empty.all():
+        return x
+    i = np.arange(len(x))
+    return np.column_stack([np.interp(i, i[~empty], x[~empty, c]) for c in range(x.shape[1])])
 
 
 def gap_intervals(t: np.ndarray, kf_t: np.ndarray, gap_factor: float = 3.0) -> np.ndarray:

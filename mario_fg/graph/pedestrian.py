@@ -275,6 +275,9 @@ def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConf
     """Add the pedestrian displacement and stillness factors of ``imu`` (stairs from ``baro``
     where given) to ``cg``; returns counts by name."""
     win = pedestrian_windows(imu, cg.kf_t, config, baro)
+    cg.pedestrian_still = np.zeros(len(cg.kf_t) - 1, dtype=bool)
+    for (i, j), still in zip(win.pairs, win.still):
+        cg.pedestrian_still[i:j] = still
     moving = 0
     for (i, j), n, d, still, delta in zip(win.pairs, win.steps, win.forward_m, win.still, win.direction):
         if still:

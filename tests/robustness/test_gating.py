@@ -143,3 +143,17 @@ def test_baro_drift_test_flags_the_windows_of_a_ramp_the_reference_does_not_show
     assert flags[(t > 160.0) & (t < 200.0)].all()
     assert not flags[(t < 100.0) | (t > 260.0)].any()
     assert not gating.baro_drift_intervals(kf, climb + front, reference, np.zeros_like(measured), 60.0, 0.05).any()
+
+
+def test_bias_jump_test_does_not_take_a_dropout_for_a_jump():
+    from mario_fg.sim.faults import Dropout
+
+    rec = rec_with(Dropout(stream="imu", t_s=15.0, duration_s=2.0))
+    kf = gating.fill_gaps(keyframe_times(rec, 10.0), 10.0)
+    jumps = gating.bias_jump_intervals(rec.imu, rec.imu2, kf, 6.0, 0.01, 0.16)
+    assert not jumps.gyro.any() and not jumps.accel.any()
+    rec = rec_with(Dropout(stream="imu", t_s=8.0, duration_s=2.0), ImuBiasJump(stream="imu", t_s=20.0, accel_mps2=(0.3, 0.0, 0.0), gyro_rads=(0.0, 0.02, 0.0)))
+    kf = gating.fill_gaps(keyframe_times(rec, 10.0), 10.0)
+    jumps = gating.bias_jump_intervals(rec.imu, rec.imu2, kf, 6.0, 0.01, 0.16)
+    for flags in (jumps.gyro, jumps.accel):
+        assert flags.any() and np.all(np.abs(kf[:-1][flags] - 20.0) <= 0.35)
