@@ -11,11 +11,11 @@ All run before the solve, from the raw streams, so they cost a few vectorised pa
   the IMU's vertical displacement (specific force along the local up, its 1 s mean removed,
   integrated twice) are locally constant for any head motion; an increment far (robust
   k-sigma) from its neighbours' median is a pressure step (door, HVAC) not a movement.
-* Barometer (``baro_drift_intervals``, learned graphs): over any ``window_s`` the barometric
-  altitude change minus the learned factors' vertical displacement is the baro bias change
-  plus the network's vertical error (about +-1.5 m per minute on simulated walks); more than
-  ``min_rate`` x ``window_s`` is a pressure drift no head motion explains (a weather front,
-  building air handling).
+* Barometer (``baro_drift_intervals``): over any ``window_s`` the barometric altitude change
+  minus that of an independent vertical reference (the learned factors' vertical displacement,
+  about +-1.5 m per minute on simulated walks; or no motion in the pedestrian model's still
+  windows) is the baro bias change plus the reference's error; a rate over ``min_rate_mps``
+  is a pressure drift no head motion explains (a weather front, building air handling).
 * IMU (``bias_jump_intervals``): with two IMUs on one rigid body the difference of their
   body-frame angular rates (rad/s) and body-origin specific forces (m/s^2) is the bias
   difference plus their relative scale / misalignment times the motion (fitted over the

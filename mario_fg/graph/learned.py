@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 import torch
 from gtsam.symbol_shorthand import V, X
+from scipy.stats import chi2
 
 import factors
-from scipy.stats import chi2
 
 from mario_fg.data.recording import Recording
 from mario_fg.data.resample import common_span

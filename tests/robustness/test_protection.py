@@ -61,3 +61,17 @@ def test_gap_bridging_keeps_keyframes_through_an_imu_dropout():
     assert np.diff(on.t).max() < 0.11
     assert np.diff(off.t).max() > 2.0
     assert np.all(np.isfinite(on.p)) and evaluate_trajectories(on, gt).metrics["ate_v"] < 0.5
+
+
+def test_classical_drift_test_flags_a_weather_front_seen_while_standing():
+    from mario_fg.graph.config import CLASSICAL
+    from mario_fg.sim.faults import WeatherFront
+
+    def built(faults):
+        rec = simulate_recording(SimConfig(duration=90.0, seed=2, scenario="office", faults=faults))
+        return build_graph(rec, initial_state(rec), CLASSICAL)
+
+    front = built([WeatherFront(t_start_s=10.0, duration_s=70.0, delta_pa=-300.0)])
+    assert front.pedestrian_still.mean() > 0.1
+    assert front.detections["baro_drift_intervals"] > 0
+    assert built([]).detections["baro_drift_intervals"] == 0
