@@ -12,9 +12,9 @@ Two parts, both on fresh simulated ``mixed`` recordings (seeds never tuned on):
    protection aimed at the fault off (``GraphConfig.without_protection(name)``, the rest on), with
    the method's defaults (what a user gets), and with every protection on.
 
-    python scripts/robustness.py --seeds 9201 --duration 90 --fa-seeds 9301 9302 9303 9304 9305 9306 --fa-duration 300 --jobs 2
+    python scripts/robustness.py --seeds 9402 9403 --duration 300 --fa-seeds 9411 9412 9413 9414 --fa-duration 300 --jobs 2
 
-(about 10 min on 2 lightly loaded cores; `--resume` keeps the runs of an earlier OUT.json)
+(about 45 min on 2 cores; `--resume` keeps the runs of an earlier OUT.json)
 """
 
 from __future__ import annotations
@@ -175,9 +175,9 @@ def fa_table(det: list[dict]) -> list[str]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[9201])
-    parser.add_argument("--duration", type=float, default=120.0)
-    parser.add_argument("--fa-seeds", type=int, nargs="+", default=[9301, 9302, 9303, 9304, 9305, 9306])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[9402, 9403])
+    parser.add_argument("--duration", type=float, default=300.0)
+    parser.add_argument("--fa-seeds", type=int, nargs="+", default=[9411, 9412, 9413, 9414])
     parser.add_argument("--fa-duration", type=float, default=300.0)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
