@@ -296,8 +296,8 @@ def bias_jump_intervals(
     Both IMUs at the body origin, averaged in ``bin_s`` bins; their difference minus the fitted
     relative scale and misalignment (:func:`_relative_residual`); the jump of its median between
     the ``window_s`` before and after each keyframe, kept where it is the largest within
-    ``window_s`` and over robust ``k_sigma`` and the floor, and not within ``window_s`` of a bin
-    that either IMU has no sample in (a dropout's empty bins would read as a jump). Refitted
+    ``window_s`` and over robust ``k_sigma`` and the floor, and not within ``window_s`` of a hole
+    in either IMU's stamps (:func:`in_hole`; a dropout's bins, interpolated, would read as a jump). Refitted
     with the detected jumps as steps until the detections repeat (at most 3 fits).
     """
     n_int = max(len(kf_t) - 1, 0)
@@ -307,11 +307,13 @@ def bias_jump_intervals(
     n = int(round(window_s / bin_s))
     if len(edges) < 2 * n + 2 or len(kf_t) < 2:
         return none
-    empty = (np.diff(np.searchsorted(a.t, edges)) == 0) | (np.diff(np.searchsorted(b.t, edges)) == 0)
-    empty = maximum_filter1d(empty.astype(np.uint8), 11, mode="nearest") > 0  # the lever-arm term's differentiated gyro spikes at a hole's edges
-    w1, f1, w2, f2 = (_fill_bins(x, empty) for x in (*_bin_means(a, edges), *_bin_means(b, edges)))
-    at = np.searchsorted(0.5 * (edges[1:] + edges[:-1]), kf_t)
-    near_hole = maximum_filter1d(empty.astype(np.uint8), 2 * n + 1, mode="nearest")[np.clip(at, 0, len(empty) - 1)] > 0
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    hole = in_hole(a.t, centres) | in_hole(b.t, centres)
+    hole = maximum_filter1d(hole.astype(np.uint8), 11, mode="nearest") > 0  # the lever-arm term's differentiated gyro spikes at a hole's edges
+    empty = hole | (np.diff(np.searchsorted(a.t, edges)) == 0) | (np.diff(np.searchsorted(b.t, edges)) == 0)
+    w1, f1, w2, f2 = (fill_bins(x, empty) for x in (*_bin_means(a, edges), *_bin_means(b, edges)))
+    at = np.searchsorted(centres, kf_t)
+    near_hole = maximum_filter1d(hole.astype(np.uint8), 2 * n + 1, mode="nearest")[np.clip(at, 0, len(hole) - 1)] > 0
     per_window = max(int(round(window_s / float(np.median(np.diff(kf_t))))), 1)
     out = []
     for x1, x2, floor in ((w1, w2, min_gyro_rads), (f1, f2, min_accel_mps2)):
@@ -327,12 +329,22 @@ def bias_jump_intervals(
     return BiasJumps(gyro=out[0][0], accel=out[1][0], peak_gyro_rads=out[0][1], peak_accel_mps2=out[1][1])
 
 
-def _fill_bins(x: np.ndarray, empty: np.ndarray) -> np.ndarray:
+def fill_bins(x: np.ndarray, empty: np.ndarray) -> np.ndarray:
     """Bin means (N,3) with the ``empty`` bins linearly interpolated from the others (the relative fit must not see a hole's zeros)."""
     if not empty.any() or empty.all():
         return x
     i = np.arange(len(x))
     return np.column_stack([np.interp(i, i[~empty], x[~empty, c]) for c in range(x.shape[1])])
+
+
+def in_hole(t: np.ndarray, query: np.ndarray, gap_factor: float = 3.0) -> np.ndarray:
+    """Boolean per ``query`` time (s): inside a hole of the stamps ``t`` longer than ``gap_factor`` median periods."""
+    if len(t) < 2:
+        return np.ones(len(query), dtype=bool)
+    d = np.diff(t)
+    holes = np.flatnonzero(d > gap_factor * np.median(d))
+    i = np.searchsorted(t, query, side="right") - 1
+    return np.isin(i, holes) | (query < t[0]) | (query > t[-1])
 
 
 def gap_intervals(t: np.ndarray, kf_t: np.ndarray, gap_factor: float = 3.0) -> np.ndarray:

@@ -53,7 +53,7 @@ from scipy.signal import butter, filtfilt, find_peaks
 import factors
 from mario_fg.data.recording import BaroStream, ImuStream
 from mario_fg.graph.config import GraphConfig
-from mario_fg.graph.gating import up_in_body
+from mario_fg.graph.gating import fill_bins, in_hole, up_in_body
 from mario_fg.preprocess.baro import moving_average, pressure_to_altitude
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
@@ -77,7 +77,9 @@ class PedestrianSignals:
     """The primary IMU's pedestrian signals on a ``RATE_HZ`` grid: times t (s), low-passed vertical
     specific force a_v (m/s^2), specific-force and rate magnitudes (m/s^2, rad/s), yaw (rad,
     the gyro integrated about up, from 0 at the start), the band-passed horizontal specific
-    force (N,2) in the yaw-fixed frame (m/s^2), and the detected step times (s)."""
+    force (N,2) in the yaw-fixed frame (m/s^2), the detected step times (s), and which bins have
+    IMU samples (``measured``: a dropout's bins are interpolated, and no window over them is
+    called still or walking)."""
 
     t: np.ndarray
     a_v: np.ndarray
@@ -86,6 +88,7 @@ class PedestrianSignals:
     yaw: np.ndarray
     a_h: np.ndarray
     steps: np.ndarray
+    measured: np.ndarray
 
 
 def pedestrian_signals(imu: ImuStream, config: GraphConfig) -> PedestrianSignals:
@@ -93,11 +96,12 @@ def pedestrian_signals(imu: ImuStream, config: GraphConfig) -> PedestrianSignals
     body = imu_at_body_origin(imu)
     edges = np.arange(body.t[0], body.t[-1], 1.0 / RATE_HZ)
     idx = np.clip(np.searchsorted(body.t, edges), 0, len(body.t) - 1)
+    empty = np.diff(idx) == 0
     count = np.maximum(np.diff(idx), 1)[:, None]
     means = []
     for x in (body.accel, body.gyro):
         c = np.vstack([np.zeros((1, 3)), np.cumsum(x, axis=0)])
-        means.append((c[idx[1:]] - c[idx[:-1]]) / count)
+        means.append(fill_bins((c[idx[1:]] - c[idx[:-1]]) / count, empty))
     f, w = means
     t = 0.5 * (edges[1:] + edges[:-1])
     up = up_in_body(imu, t)
@@ -117,7 +121,8 @@ def pedestrian_signals(imu: ImuStream, config: GraphConfig) -> PedestrianSignals
     peaks, _ = find_peaks(a_v, height=config.ped_peak_mps2, distance=max(int(round(config.ped_min_step_s * RATE_HZ)), 1))
     steps = regular_steps(t[peaks], config.ped_max_step_s, config.ped_max_interval_ratio, config.ped_min_run_steps)
     return PedestrianSignals(
-        t=t, a_v=a_v, f_norm=np.linalg.norm(f, axis=1), w_norm=np.linalg.norm(w, axis=1), yaw=yaw, a_h=a_h, steps=steps
+        t=t, a_v=a_v, f_norm=np.linalg.norm(f, axis=1), w_norm=np.linalg.norm(w, axis=1), yaw=yaw, a_h=a_h, steps=steps,
+        measured=~in_hole(body.t, t),
     )
 
 
@@ -249,7 +254,9 @@ def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig, ba
     still = np.zeros(len(pairs), dtype=bool)
     for k, (a, b) in enumerate(zip(ti, tj)):
         sel = (sig.t >= a) & (sig.t < b)
-        if sel.sum() >= 3 and n[k] == 0.0:
+        if not sig.measured[sel].all() or sel.sum() < 3:
+            n[k] = 0.0  # over a dropout: neither still nor walking, no factor
+        elif n[k] == 0.0:
             still[k] = sig.f_norm[sel].std() < config.ped_still_accel_std and sig.w_norm[sel].std() < config.ped_still_gyro_std
     length = np.clip(step_length(freq, config.ped_step_length), 0.0, config.ped_max_step_length_m)
     stairs = np.zeros(len(pairs))

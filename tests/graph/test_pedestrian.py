@@ -58,7 +58,7 @@ def _sway_signals(delta: float, yaw0: float, cadence: float = 1.8) -> P.Pedestri
     sway = np.sin(np.pi * cadence * t) + 0.1 * np.sin(2 * np.pi * cadence * t)
     a_h = np.column_stack([np.cos(across) * sway, np.sin(across) * sway])
     zero = np.zeros(len(t))
-    return P.PedestrianSignals(t=t, a_v=zero, f_norm=zero, w_norm=zero, yaw=np.full(len(t), yaw0), a_h=a_h, steps=np.zeros(0))
+    return P.PedestrianSignals(t=t, a_v=zero, f_norm=zero, w_norm=zero, yaw=np.full(len(t), yaw0), a_h=a_h, steps=np.zeros(0), measured=np.ones(len(t), dtype=bool))
 
 
 @pytest.mark.parametrize("delta", [0.0, 0.5, -1.2])
@@ -140,3 +140,20 @@ def test_the_classical_graph_gets_the_factors_only_when_asked(walk):
     assert on.detections["pedestrian_step_windows"] >= 20
     assert "pedestrian_step_windows" not in off.detections
     assert on.graph.size() > off.graph.size()
+
+
+def test_windows_over_an_imu_dropout_are_neither_still_nor_walking():
+    from mario_fg.graph import gating
+    from mario_fg.graph.builder import keyframe_times
+    from mario_fg.graph.config import CLASSICAL
+    from mario_fg.sim import simulate_recording
+    from mario_fg.sim.config import SimConfig
+    from mario_fg.sim.faults import Dropout
+
+    rec = simulate_recording(SimConfig(duration=20.0, seed=4, scenario="walk", faults=[Dropout(stream="imu", t_s=8.0, duration_s=3.0)]))
+    kf = gating.fill_gaps(keyframe_times(rec, 10.0), 10.0)
+    win = P.pedestrian_windows(rec.imu, kf, CLASSICAL)
+    t0 = kf[[i for i, _ in win.pairs]]
+    over = (t0 > 7.9) & (t0 < 10.5)  # walking there on the clean recording (the walk ends at ~10 s)
+    assert over.sum() == 3 and not win.still[over].any() and np.all(win.steps[over] == 0.0)
+    assert (win.steps[(t0 > 2.9) & (t0 < 7.5)] >= 1.0).all()
