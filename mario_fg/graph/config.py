@@ -128,11 +128,12 @@ class GraphConfig:
       jump of the two IMUs' gyro or accelerometer bias difference lets that sensor's bias jump in
       that interval, on both IMUs (sigmas ``bias_jump_gyro_sigma`` rad/s,
       ``bias_jump_accel_sigma`` m/s^2); floors ``bias_jump_min_*``; not within 2 s of a dropout.
-      No false alarm on 18 fault-free 5-min recordings (9001-9008, 9301-9306, 9411-9414). Measured on seed 9401 (300 s, jumps at
-      150 s, scripts/robustness.py): graph-fused TLIO +all 10.79 -> 9.23 m (primary IMU, heading
-      5.8 -> 0.5 deg) and 12.70 -> 9.04 m (IMU2 gyro), clean 8.73 m; classical +all 10.85 ->
-      12.61 m and 11.38 -> 12.17 m, clean 11.73 m: the learned displacements tell which IMU
-      jumped, the pedestrian model's coarse steps do not.
+      No false alarm on 18 fault-free 5-min recordings (9001-9008, 9301-9306, 9411-9414).
+      Measured on seed 9401 (300 s, jumps at 150 s, scripts/robustness.py): graph-fused TLIO
+      +all 10.79 -> 9.23 m (primary IMU, heading 5.8 -> 0.5 deg) and 12.70 -> 9.04 m (IMU2
+      gyro), clean 8.73 m; classical +all 10.85 -> 12.61 m and 11.38 -> 12.17 m, clean
+      11.73 m: the learned displacements tell which IMU jumped, the pedestrian model's coarse
+      steps do not (results/robustness.md: the same on fresh seeds 9402 / 9403).
     * ``bridge_gaps``: keyframes continue every 1/keyframe_hz s through a primary-IMU
       dropout; IMU intervals overlapping a hole of over ``gap_factor`` sample periods are
       preintegrated with the noise densities of unknown head motion (``gap_*_noise_density``);
