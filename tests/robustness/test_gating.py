@@ -157,3 +157,11 @@ def test_bias_jump_test_does_not_take_a_dropout_for_a_jump():
     jumps = gating.bias_jump_intervals(rec.imu, rec.imu2, kf, 6.0, 0.01, 0.16)
     for flags in (jumps.gyro, jumps.accel):
         assert flags.any() and np.all(np.abs(kf[:-1][flags] - 20.0) <= 0.35)
+
+
+def test_in_hole_marks_times_inside_a_gap_of_the_stamps_only():
+    t = np.r_[np.arange(0.0, 1.0, 0.01), np.arange(1.5, 2.0, 0.01)]  # 100 Hz with a 0.5 s hole after 0.99 s
+    query = np.array([0.5, 0.995, 1.2, 1.49, 1.7, 2.5, -0.1])
+    assert gating.in_hole(t, query).tolist() == [False, True, True, True, False, True, True]
+    slow = np.arange(0.0, 2.0, 0.05)  # a 20 Hz stream has empty 10 ms bins but no hole
+    assert not gating.in_hole(slow, np.arange(0.0, 1.95, 0.01)).any()
