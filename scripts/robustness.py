@@ -34,7 +34,7 @@ from mario_fg.atomic import write_report
 from mario_fg.graph import gating
 from mario_fg.graph.builder import _window_mean, keyframe_times
 from mario_fg.graph.config import CLASSICAL, PROTECTIONS, GraphConfig
-from mario_fg.graph.learned import keyframe_samples, learned_measurements, measurement_up, vertical_reference
+from mario_fg.graph.learned import baro_drift_flags, keyframe_samples, learned_measurements, measurement_up
 from mario_fg.nets.features import recording_streams
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
@@ -100,8 +100,7 @@ def detect(job: tuple[int, float, str]) -> dict:
     st = recording_streams(rec, "imu", q0=rec.ground_truth.q[0])
     ends = keyframe_samples(kf, rec)
     meas = learned_measurements(st, ends, "tlio-base", c.keyframe_hz)
-    reference, measured = vertical_reference(meas, measurement_up(meas, st, ends), kf)
-    drift = gating.baro_drift_intervals(kf, alt, reference, measured, c.baro_drift_window_s, c.baro_drift_min_rate_mps)
+    drift = baro_drift_flags(kf, alt, meas, measurement_up(meas, st, ends), c)
     gate = gating.mag_field_gate(rec.mag.field, rec.mag.T_B_S[:3, :3], gating.up_in_body(rec.imu, rec.mag.t), c.mag_gate_norm_tol_frac, c.mag_gate_dip_tol_deg)
     t_int = kf[:-1]
     return {

@@ -41,6 +41,7 @@ from mario_fg.estimate.strapdown import NavState
 from mario_fg.geometry import heading, rot_z
 from mario_fg.graph import gating
 from mario_fg.graph.builder import ClassicalGraph, baro_bias_key
+from mario_fg.graph.config import GraphConfig
 from mario_fg.nets.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
 from mario_fg.nets.inference import AIRIO_OUTPUTS, WINDOW
 from mario_fg.nets.models import SENSOR_SETS
@@ -273,6 +274,15 @@ def add_learned_factors(
     return add_measurements(cg, meas, load_calibration(model_name, calibration_file).variance_scale(keyframe_hz))
 
 
+def measurement_spans(meas: LearnedMeasurements) -> tuple[np.ndarray, np.ndarray]:
+    """The keyframe intervals lo..hi-1 each measurement speaks for: its pair (i, j) for
+    displacements, the interval ending at keyframe j for velocities (none for j = 0)."""
+    pairs = np.array(meas.pairs, dtype=int).reshape(-1, 2)
+    if meas.kind == "displacement":
+        return pairs[:, 0], pairs[:, 1]
+    return np.maximum(pairs[:, 1] - 1, 0), pairs[:, 1]
+
+
 def vertical_reference(meas: LearnedMeasurements, up: np.ndarray, kf_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The learned measurements' vertical track (m, at the keyframes, 0 at the first) and which
     keyframe intervals it covers: each interval's vertical rate (m/s) is the mean over the
@@ -280,9 +290,8 @@ def vertical_reference(meas: LearnedMeasurements, up: np.ndarray, kf_t: np.ndarr
     keyframe (velocity kinds); ``up`` (K,3) is the world vertical in each measurement's frame."""
     n = len(kf_t)
     vz = np.einsum("ki,ki->k", meas.mean, up / np.linalg.norm(up, axis=1, keepdims=True))
-    pairs = np.array(meas.pairs, dtype=int).reshape(-1, 2)
-    lo, hi = (pairs[:, 0], pairs[:, 1]) if meas.kind == "displacement" else (pairs[:, 1] - 1, pairs[:, 1])
-    ok = (lo >= 0) & (hi > lo)
+    lo, hi = measurement_spans(meas)
+    ok = hi > lo
     lo, hi, vz = lo[ok], hi[ok], vz[ok]
     rate = vz / (kf_t[hi] - kf_t[lo]) if meas.kind == "displacement" else vz
     sums, counts = np.zeros(n), np.zeros(n)
@@ -296,9 +305,16 @@ def vertical_reference(meas: LearnedMeasurements, up: np.ndarray, kf_t: np.ndarr
     return np.concatenate([[0.0], np.cumsum(mean_rate * np.diff(kf_t))]), measured
 
 
+def baro_drift_flags(kf_t: np.ndarray, altitude: np.ndarray, meas: LearnedMeasurements, up: np.ndarray, config: GraphConfig) -> np.ndarray:
+    """Boolean per keyframe interval: the baro altitude (m, at the keyframes ``kf_t``) drifts away
+    from the learned vertical of ``meas`` (``gating.baro_drift_intervals`` with ``config``'s window and rate)."""
+    reference, measured = vertical_reference(meas, up, kf_t)
+    return gating.baro_drift_intervals(kf_t, altitude, reference, measured, config.baro_drift_window_s, config.baro_drift_min_rate_mps)
+
+
 def protect_baro_drift(cg: ClassicalGraph, meas: LearnedMeasurements, up: np.ndarray) -> np.ndarray:
-    """The baro drift test (``GraphConfig.baro_drift_test``, ``gating.baro_drift_intervals``)
-    against the learned vertical: flagged intervals get the baro-bias random walk
+    """The baro drift test (``GraphConfig.baro_drift_test``, :func:`baro_drift_flags`) against
+    the learned vertical: flagged intervals get the baro-bias random walk
     ``baro_drift_sigma_m`` (m/sqrt(s); wider step-test walks are kept) and the measurements that
     lie inside flagged intervals keep their vertical. Returns that keep mask (K,)."""
     c = cg.config
@@ -306,15 +322,13 @@ def protect_baro_drift(cg: ClassicalGraph, meas: LearnedMeasurements, up: np.nda
     if not (c.baro_drift_test and cg.has_baro and cg.baro_altitude is not None and meas.pairs):
         return keep
     kf_t = cg.kf_t
-    reference, measured = vertical_reference(meas, up, kf_t)
-    flags = gating.baro_drift_intervals(kf_t, cg.baro_altitude, reference, measured, c.baro_drift_window_s, c.baro_drift_min_rate_mps)
+    flags = baro_drift_flags(kf_t, cg.baro_altitude, meas, up, c)
     cg.detections["baro_drift_intervals"] = int(flags.sum())
     for k in np.flatnonzero(flags):
         index = cg.baro_walk.get(int(k))
         dt = float(kf_t[k + 1] - kf_t[k])
         if index is not None and cg.graph.at(index).noiseModel().sigmas()[0] < c.baro_drift_sigma_m * np.sqrt(dt):
             cg.graph.replace(index, factors.random_walk_factor(baro_bias_key(int(k)), baro_bias_key(int(k) + 1), c.baro_drift_sigma_m, dt))
-    pairs = np.array(meas.pairs, dtype=int)
-    lo, hi = (pairs[:, 0], pairs[:, 1]) if meas.kind == "displacement" else (np.maximum(pairs[:, 1] - 1, 0), pairs[:, 1])
+    lo, hi = measurement_spans(meas)
     inside = np.concatenate([[0], np.cumsum(flags)])
     return (hi > lo) & (inside[hi] - inside[lo] == hi - lo)
