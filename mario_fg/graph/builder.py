@@ -173,14 +173,18 @@ class ClassicalGraph:
     baro_altitude: np.ndarray | None = None
     detections: dict[str, int] = field(default_factory=dict)
     """Fault protections that fired: counts of flagged intervals or rejected samples."""
-    learned_vertical: bool = True
-    """Whether learned factors added later keep their vertical component (``graph.learned``)."""
     baro_walk: dict[int, int] = field(default_factory=dict)
     """Keyframe interval -> index of its baro-bias random-walk factor (widened by ``graph.learned``'s drift test)."""
     config: GraphConfig = field(default_factory=GraphConfig)
     """The configuration the graph was built with."""
     batches: FactorBatches = field(default_factory=FactorBatches)
     """The graph's custom factors by family, for the solver's batched linearisation (``factors.batched``)."""
+
+    @property
+    def learned_vertical(self) -> bool:
+        """Whether learned factors added later keep their vertical component (``graph.learned``):
+        without a barometer, or with ``config.learned_vertical_with_baro``."""
+        return not self.has_baro or self.config.learned_vertical_with_baro
 
 
 def keyframe_times(rec: Recording, hz: float) -> np.ndarray:
@@ -239,7 +243,6 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         imu2_offset_s=offset,
         has_baro=use_baro,
         has_mag=use_mag,
-        learned_vertical=not use_baro or config.learned_vertical_with_baro,
         config=config,
     )
     cg.interval_factors = [[] for _ in range(n - 1)]

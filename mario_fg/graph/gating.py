@@ -341,8 +341,7 @@ def in_hole(t: np.ndarray, query: np.ndarray, gap_factor: float = 3.0) -> np.nda
     """Boolean per ``query`` time (s): inside a hole of the stamps ``t`` longer than ``gap_factor`` median periods."""
     if len(t) < 2:
         return np.ones(len(query), dtype=bool)
-    d = np.diff(t)
-    holes = np.flatnonzero(d > gap_factor * np.median(d))
+    holes, _ = _holes(t, gap_factor)
     i = np.searchsorted(t, query, side="right") - 1
     return np.isin(i, holes) | (query < t[0]) | (query > t[-1])
 
@@ -352,13 +351,19 @@ def gap_intervals(t: np.ndarray, kf_t: np.ndarray, gap_factor: float = 3.0) -> n
     out = np.zeros(max(len(kf_t) - 1, 0), dtype=bool)
     if len(t) < 2:
         return out
-    d = np.diff(t)
-    holes = np.flatnonzero(d > gap_factor * np.median(d))
+    holes, period = _holes(t, gap_factor)
     for i in holes:
         out |= (kf_t[:-1] < t[i + 1]) & (kf_t[1:] > t[i])
-    out |= kf_t[1:] > t[-1] + gap_factor * float(np.median(d))
-    out |= kf_t[:-1] < t[0] - gap_factor * float(np.median(d))
+    out |= kf_t[1:] > t[-1] + gap_factor * period
+    out |= kf_t[:-1] < t[0] - gap_factor * period
     return out
+
+
+def _holes(t: np.ndarray, gap_factor: float) -> tuple[np.ndarray, float]:
+    """Indices i of the stamps ``t`` (at least 2) followed by a hole (t[i+1] - t[i] over ``gap_factor`` median periods), and that median period (s)."""
+    d = np.diff(t)
+    period = float(np.median(d))
+    return np.flatnonzero(d > gap_factor * period), period
 
 
 def fill_gaps(kf_t: np.ndarray, hz: float) -> np.ndarray:
