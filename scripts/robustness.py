@@ -137,7 +137,7 @@ def _fired(rows: list[dict], fault: str, method: str) -> str:
     for r in rows:
         if r["fault"] == fault and r["config"] == "default" and r["method"] == method:
             for k, v in r["detections"].items():
-                if k.startswith(("imu_gyro", "imu_accel", "baro_step", "mag_rejected", "imu_gap")):
+                if k.startswith(("imu_gyro", "imu_accel", "baro_step", "baro_drift", "mag_rejected", "imu_gap")):
                     found.setdefault(k, []).append(v)
     return ", ".join(f"{k} {'/'.join(map(str, v))}" for k, v in found.items() if any(v)) or "none"
 
