@@ -226,7 +226,7 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
     g = gtsam.NonlinearFactorGraph()
     offset = 0.0
     imu2 = None
-    jumps = None
+    jumps = jumps1 = jumps2 = None
     if use_imu2:
         offset = estimate_time_offset(rec.imu, rec.imu2, config.imu2_max_offset_s) if config.align_imu2_clock else 0.0
         aligned = shifted(rec.imu2, offset)
@@ -234,11 +234,16 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
             jumps = gating.bias_jump_intervals(
                 rec.imu, aligned, kf_t, config.bias_jump_k_sigma, config.bias_jump_min_gyro_rads, config.bias_jump_min_accel_mps2
             )
-        imu2 = preintegrate(aligned, kf_t, config.imu2_noise_scale, config, jumps)
+            jumps1, jumps2 = (
+                gating.attribute_bias_jumps(rec.imu, aligned, rec.mag if use_mag else None, kf_t, jumps, config.bias_jump_attribution_window_s)
+                if config.bias_jump_attribution_window_s
+                else (jumps, jumps)
+            )
+        imu2 = preintegrate(aligned, kf_t, config.imu2_noise_scale, config, jumps2)
     cg = ClassicalGraph(
         graph=g,
         kf_t=kf_t,
-        imu1=preintegrate(rec.imu, kf_t, config.imu_noise_scale, config, jumps),
+        imu1=preintegrate(rec.imu, kf_t, config.imu_noise_scale, config, jumps1),
         imu2=imu2,
         imu2_offset_s=offset,
         has_baro=use_baro,
@@ -250,6 +255,8 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
     if jumps is not None:
         cg.detections["imu_gyro_bias_jump_intervals"] = int(jumps.gyro.sum())
         cg.detections["imu_accel_bias_jump_intervals"] = int(jumps.accel.sum())
+        cg.detections["imu1_bias_jump_intervals"] = int(jumps1.any.sum())
+        cg.detections["imu2_bias_jump_intervals"] = int(jumps2.any.sum())
     if config.bridge_gaps:
         cg.detections["imu_gap_intervals"] = int(gating.gap_intervals(rec.imu.t, kf_t, config.gap_factor).sum())
 

@@ -104,7 +104,7 @@ class GraphConfig:
     protocol's train split; stillness windows with zero displacement and zero velocity); the
     learned graphs have learned displacements instead.
 
-    Fault protections (``graph.gating``; on by default except the bias-jump test,
+    Fault protections (``graph.gating``; on by default,
     ``without_protection()`` turns them off, by name of ``PROTECTIONS``, for comparisons;
     ``docs/robustness.md``):
 
@@ -124,16 +124,21 @@ class GraphConfig:
       vertical: the network carries the altitude there (``graph.learned``). In the classical graph
       the reference is the pedestrian model's still windows (no vertical motion), tested where
       they cover ``baro_drift_min_still_frac`` of the window.
-    * ``bias_jump_test`` (with the second IMU; on in the learned graphs, off in ``CLASSICAL``): a
-      jump of the two IMUs' gyro or accelerometer bias difference lets that sensor's bias jump in
-      that interval, on both IMUs (sigmas ``bias_jump_gyro_sigma`` rad/s,
-      ``bias_jump_accel_sigma`` m/s^2); floors ``bias_jump_min_*``; not within 2 s of a dropout.
-      No false alarm on 18 fault-free 5-min recordings (9001-9008, 9301-9306, 9411-9414).
-      Measured on seed 9401 (300 s, jumps at 150 s, scripts/robustness.py): graph-fused TLIO
-      +all 10.79 -> 9.23 m (primary IMU, heading 5.8 -> 0.5 deg) and 12.70 -> 9.04 m (IMU2
-      gyro), clean 8.73 m; classical +all 10.85 -> 12.61 m and 11.38 -> 12.17 m, clean
-      11.73 m: the learned displacements tell which IMU jumped, the pedestrian model's coarse
-      steps do not (results/robustness.md: the same on fresh seeds 9402 / 9403).
+    * ``bias_jump_test`` (with the second IMU): a jump of the two IMUs' gyro or accelerometer bias
+      difference lets that sensor's bias jump in that interval (sigmas ``bias_jump_gyro_sigma``
+      rad/s, ``bias_jump_accel_sigma`` m/s^2); floors ``bias_jump_min_*``; not within 2 s of a
+      dropout. No false alarm on 18 fault-free 5-min recordings (9001-9008, 9301-9306, 9411-9414).
+      With ``bias_jump_attribution_window_s`` (s; None: off) the jump is given to the IMU whose
+      gyro bias, measured against the up direction and the magnetic field over windows of that
+      length before and after it, changed (``gating.attribute_bias_jumps``); one not told apart
+      widens both IMUs. Widening both had made the classical graph diverge (dev seed 880005, IMU2
+      gyro jump of 0.02 rad/s at 150 s of 300 s: 677 m, protection off 12.42 m, clean 6.59 m):
+      two free gyro biases leave the heading to the magnetometer, whose Cauchy kernel then lets it
+      go. Attributed, on dev seeds 880005 / 880006: IMU2 gyro jump 6.56 / 6.67 m (off 12.42 /
+      9.56), primary-IMU jump 6.93 / 6.96 m (off 9.16 / 10.31); of 12 jumps (0.02 and 0.012 rad/s,
+      either IMU, tilt axis or about up, seeds 880005, 880006, 9401) every one went to the right IMU. On in ``CLASSICAL`` (10 s), off in the learned graphs, whose
+      displacements tell the IMUs apart: graph-fused TLIO +all on the same four runs 2.48 / 2.86 /
+      3.69 / 3.46 m attributed against 2.06 / 2.79 / 3.75 / 3.42 m with both widened.
     * ``bridge_gaps``: keyframes continue every 1/keyframe_hz s through a primary-IMU
       dropout; IMU intervals overlapping a hole of over ``gap_factor`` sample periods are
       preintegrated with the noise densities of unknown head motion (``gap_*_noise_density``);
@@ -186,6 +191,7 @@ class GraphConfig:
     bias_jump_min_accel_mps2: float = 0.16
     bias_jump_accel_sigma: float = 0.5
     bias_jump_gyro_sigma: float = 0.05
+    bias_jump_attribution_window_s: float | None = None
     bridge_gaps: bool = True
     gap_factor: float = 3.0
     gap_accel_noise_density: float = 1.0
@@ -244,5 +250,5 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_test=False)
-"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, no bias-jump test."""
+CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0)
+"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped."""

@@ -22,6 +22,10 @@ All run before the solve, from the raw streams, so they cost a few vectorised pa
   recording and removed) plus noise; a jump (the largest within 2 s) of its median between
   the 2 s before and after a keyframe, larger than robust k-sigma and a floor, is a bias
   jump of one of them, of the gyro or of the accelerometer (flagged separately).
+  ``attribute_bias_jumps`` tells which one: before and after a gyro jump each IMU's gyro bias is
+  estimated against the up direction and the magnetic field (hard iron removed), from how far its
+  gyro alone turns the references seen at a window's end off those seen at its start; the IMU
+  whose gyro jumped changes its bias by about the jump, the other by the references' noise.
 * Gaps (``gap_intervals``): keyframe intervals that overlap a hole of more than
   ``gap_factor`` nominal sample periods in a stream.
 """
@@ -34,11 +38,17 @@ from math import sqrt
 import numpy as np
 from scipy.ndimage import maximum_filter1d, uniform_filter1d
 
-from mario_fg.data.recording import ImuStream
+from scipy.spatial.transform import Rotation
+
+from mario_fg.data.recording import ImuStream, MagStream
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
 GRAVITY = 9.81
 MAD_TO_SIGMA = 1.4826
+ATTRIBUTION_WINDOWS = 4
+"""Windows on each side of a jump in :func:`attribute_bias_jumps`, half a window apart."""
+NEAR_JUMP_S = 2.0
+"""An accelerometer jump within this many seconds of a gyro jump is taken to be of the same IMU."""
 
 
 def robust_sigma(x: np.ndarray) -> float:
@@ -327,6 +337,121 @@ def bias_jump_intervals(
             flags = new
         out.append((_dilate(flags[:-1]), float(jump.max())))
     return BiasJumps(gyro=out[0][0], accel=out[1][0], peak_gyro_rads=out[0][1], peak_accel_mps2=out[1][1])
+
+
+def _events(flags: np.ndarray) -> list[tuple[int, int]]:
+    """Runs [a, b) of consecutive True intervals."""
+    edges = np.flatnonzero(np.diff(np.r_[0, flags.astype(np.int8), 0]))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+def _turned(imu: ImuStream, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
+    """The gyro of ``imu`` (B) integrated over [t_a, t_b]: R_a_b (3,3), the body frame at ``t_b``
+    in that at ``t_a``, and M = integral of R_a_t dt (3,3, s), how a constant gyro bias b (rad/s)
+    turns the integrated frame: R_a_b(measured) = Exp(M b) R_a_b(true) to first order."""
+    sel = (imu.t >= t_a) & (imu.t <= t_b)
+    t, w = imu.t[sel], imu.gyro[sel]
+    dt = np.diff(t)
+    steps = Rotation.from_rotvec(0.5 * (w[1:] + w[:-1]) * dt[:, None]).as_matrix()
+    R, M = np.eye(3), np.zeros((3, 3))
+    for step, d in zip(steps, dt):
+        M += R * d
+        R = R @ step
+    return R, M
+
+
+def _references(a: ImuStream, b: ImuStream, mag: MagStream | None, hard: np.ndarray | None, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Unit reference vectors (K,3) in B at each of the two times ``ends``: the up direction (both
+    IMUs' ``up_in_body`` averaged) and, with ``mag``, the horizontal field (hard iron ``hard``
+    removed, the samples within 0.15 s averaged); None where the field is missing at one end."""
+    up = up_in_body(a, ends) + up_in_body(b, ends)
+    up /= np.linalg.norm(up, axis=1, keepdims=True)
+    if mag is None or hard is None:
+        return up[:1], up[1:]
+    R_B_S = mag.T_B_S[:3, :3]
+    refs = []
+    for e, t in enumerate(ends):
+        near = np.abs(mag.t - t) <= 0.15
+        if not near.any():
+            return None
+        m_B = ((mag.field[near] - hard) @ R_B_S.T).mean(axis=0)
+        h = m_B - up[e] * (m_B @ up[e])
+        refs.append(np.stack([up[e], h / max(float(np.linalg.norm(h)), 1e-9)]))
+    return refs[0], refs[1]
+
+
+def _reference_bias(imus: tuple[ImuStream, ImuStream], mag: MagStream | None, hard: np.ndarray | None, starts: np.ndarray, window_s: float) -> np.ndarray | None:
+    """Each IMU's gyro bias (2,3) rad/s against the reference vectors, least squares over windows
+    [s, s + window_s] for s in ``starts``: the miss rotation delta (rad, frame at s) that takes the
+    gyro-turned end references onto the start ones is -M b (:func:`_turned`); without the
+    magnetometer only its part across up counts. None without a usable window."""
+    rows: list[list] = [[], []]
+    for t_a in starts:
+        refs = _references(*imus, mag, hard, np.array([t_a, t_a + window_s]))
+        if refs is None:
+            continue
+        for i, imu in enumerate(imus):
+            R, M = _turned(imu, t_a, t_a + window_s)
+            rot, _ = Rotation.align_vectors(refs[0], refs[1] @ R.T)
+            P = np.eye(3) if len(refs[0]) > 1 else np.eye(3) - np.outer(refs[0][0], refs[0][0])
+            rows[i].append((P @ M, -P @ rot.as_rotvec()))
+    if not rows[0]:
+        return None
+    return np.stack([np.linalg.lstsq(np.vstack([m for m, _ in r]), np.concatenate([d for _, d in r]), rcond=None)[0] for r in rows])
+
+
+def attribute_bias_jumps(
+    imu1: ImuStream,
+    imu2: ImuStream,
+    mag: MagStream | None,
+    kf_t: np.ndarray,
+    jumps: BiasJumps,
+    window_s: float = 10.0,
+    min_share: float = 0.25,
+) -> tuple[BiasJumps, BiasJumps]:
+    """The detected jumps of ``jumps`` split into those of IMU 1 and those of IMU 2.
+
+    For each run of gyro-jump intervals, each IMU's gyro bias is estimated against the up
+    direction and the magnetic field (:func:`_reference_bias`) over :data:`ATTRIBUTION_WINDOWS`
+    windows of ``window_s`` ending 1 s before the jump and as many starting 1 s after it, giving
+    the bias changes c1, c2 (rad/s). Both IMUs see the same motion and references, so the
+    references' errors (a lagging up direction in turns, a disturbed field) enter c1 and c2
+    alike, and c1 - c2 is the jump of the difference J: the share
+    (|c1|^2 - |c2|^2) / (2 |c1 - c2|^2) = (c1 + c2) . J / (2 |J|^2) is +1/2 when IMU 1 jumped and
+    -1/2 when IMU 2 did, the common error cancelling to first order. The jump goes to IMU 1 above
+    ``min_share``, to IMU 2 below -``min_share``, with an accelerometer jump flagged within
+    :data:`NEAR_JUMP_S`; a jump not told apart this way (no window on a side, a share near 0)
+    and an accelerometer jump alone stay on both.
+    """
+    a, b = imu_at_body_origin(imu1), imu_at_body_origin(imu2)
+    one = BiasJumps(np.zeros_like(jumps.gyro), np.zeros_like(jumps.accel), jumps.peak_gyro_rads, jumps.peak_accel_mps2)
+    two = BiasJumps(np.zeros_like(jumps.gyro), np.zeros_like(jumps.accel), jumps.peak_gyro_rads, jumps.peak_accel_mps2)
+    taken = np.zeros_like(jumps.accel)
+    hard = None
+    if mag is not None and len(mag.t) > 10:
+        hard = hard_iron_fit(mag.field, up_in_body(imu1, mag.t) @ mag.T_B_S[:3, :3])
+    t0, t1 = max(a.t[0], b.t[0]), min(a.t[-1], b.t[-1])
+    offsets = np.arange(ATTRIBUTION_WINDOWS) * 0.5 * window_s
+    for lo, hi in _events(jumps.gyro):
+        before = float(kf_t[lo]) - 1.0 - window_s - offsets
+        after = float(kf_t[hi]) + 1.0 + offsets
+        bias_before = _reference_bias((a, b), mag, hard, before[before >= t0], window_s)
+        bias_after = _reference_bias((a, b), mag, hard, after[after + window_s <= t1], window_s)
+        target = None
+        if bias_before is not None and bias_after is not None:
+            c1, c2 = bias_after - bias_before
+            share = (c1 @ c1 - c2 @ c2) / max(2.0 * float((c1 - c2) @ (c1 - c2)), 1e-12)
+            target = one if share > min_share else two if share < -min_share else None
+        near = jumps.accel & (np.abs(kf_t[:-1] - 0.5 * (kf_t[lo] + kf_t[hi])) <= NEAR_JUMP_S)
+        for dest in (one, two) if target is None else (target,):
+            dest.gyro[lo:hi] = True
+            if target is not None:
+                dest.accel |= near
+                taken |= near
+    rest = jumps.accel & ~taken
+    one.accel |= rest
+    two.accel |= rest
+    return one, two
 
 
 def fill_bins(x: np.ndarray, empty: np.ndarray) -> np.ndarray:

@@ -165,3 +165,40 @@ def test_in_hole_marks_times_inside_a_gap_of_the_stamps_only():
     assert gating.in_hole(t, query).tolist() == [False, True, True, True, False, True, True]
     slow = np.arange(0.0, 2.0, 0.05)  # a 20 Hz stream has empty 10 ms bins but no hole
     assert not gating.in_hole(slow, np.arange(0.0, 1.95, 0.01)).any()
+
+
+def attributed(rec):
+    kf = keyframe_times(rec, 10.0)
+    jumps = gating.bias_jump_intervals(rec.imu, rec.imu2, kf, 6.0, 0.01, 0.16)
+    return jumps, gating.attribute_bias_jumps(rec.imu, rec.imu2, rec.mag, kf, jumps)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_bias_jump_goes_to_the_imu_whose_gyro_jumped(seed):
+    """A 0.02 rad/s gyro jump of either IMU, on a tilt axis or about up, goes to that IMU only,
+    with the accelerometer jump that came with it; the other IMU's flags stay clear (60 s: three
+    10-s windows on each side of the jump)."""
+    for stream, gyro, accel in (
+        ("imu", (0.0, 0.02, 0.0), (0.3, 0.0, 0.0)),
+        ("imu2", (0.0, 0.0, 0.02), (0.0, 0.0, 0.0)),
+        ("imu2", (0.02, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    ):
+        jumps, (one, two) = attributed(rec_with(ImuBiasJump(stream=stream, t_s=30.0, accel_mps2=accel, gyro_rads=gyro), seed=seed, duration=60.0))
+        jumped, other = (one, two) if stream == "imu" else (two, one)
+        assert jumps.gyro.any()
+        np.testing.assert_array_equal(jumped.gyro, jumps.gyro)
+        np.testing.assert_array_equal(jumped.accel, jumps.accel)
+        assert not other.any.any()
+
+
+def test_bias_jump_not_told_apart_stays_on_both_imus():
+    """A jump too close to the end for a window after it, and an accelerometer jump alone, widen both IMUs."""
+    for fault in (
+        ImuBiasJump(stream="imu2", t_s=25.0, accel_mps2=(0.0, 0.0, 0.0), gyro_rads=(0.0, 0.0, 0.02)),
+        ImuBiasJump(stream="imu2", t_s=15.0, accel_mps2=(0.0, 0.3, 0.0), gyro_rads=(0.0, 0.0, 0.0)),
+    ):
+        jumps, (one, two) = attributed(rec_with(fault))
+        assert jumps.any.any()
+        for imu in (one, two):
+            np.testing.assert_array_equal(imu.gyro, jumps.gyro)
+            np.testing.assert_array_equal(imu.accel, jumps.accel)
