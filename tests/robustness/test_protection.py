@@ -1,9 +1,9 @@
 """End to end on short faulty recordings: what each protection changes in the graph and the estimate.
 
 Closer to the truth (classical graph, no pedestrian model, 20 s, seed 1): the baro
-step test and the IMU2 clock alignment. The bias-jump test (on in the learned graphs, off in the
-classical one) flags the jump (tests/robustness/test_gating.py); widening the bias walks helps the
-learned graphs and not the classical one (results/robustness.md). The magnetometer gate and gap bridging did not bring this 20 s
+step test and the IMU2 clock alignment. The bias-jump test flags the jump and the classical graph
+gives it to the IMU that jumped (tests/robustness/test_gating.py, tests/cli/test_fault_warnings.py;
+the estimates on 5-min recordings: results/robustness.md). The magnetometer gate and gap bridging did not bring this 20 s
 classical estimate closer; their tests check what they do to the graph (60 s results, which
 differ: results/robustness.md, docs/robustness.md).
 """
