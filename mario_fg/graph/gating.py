@@ -37,10 +37,11 @@ from math import sqrt
 
 import numpy as np
 from scipy.ndimage import maximum_filter1d, uniform_filter1d
-
 from scipy.spatial.transform import Rotation
 
 from mario_fg.data.recording import ImuStream, MagStream
+from mario_fg.estimate.strapdown import cumulative_quat_product
+from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
 GRAVITY = 9.81
@@ -352,20 +353,16 @@ def _turned(imu: ImuStream, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndar
     sel = (imu.t >= t_a) & (imu.t <= t_b)
     t, w = imu.t[sel], imu.gyro[sel]
     dt = np.diff(t)
-    steps = Rotation.from_rotvec(0.5 * (w[1:] + w[:-1]) * dt[:, None]).as_matrix()
-    R, M = np.eye(3), np.zeros((3, 3))
-    for step, d in zip(steps, dt):
-        M += R * d
-        R = R @ step
-    return R, M
+    q = cumulative_quat_product(wxyz_from_rotation(Rotation.from_rotvec(0.5 * (w[1:] + w[:-1]) * dt[:, None])))
+    R = rotation_from_wxyz(q).as_matrix()
+    M = dt[0] * np.eye(3) + np.einsum("k,kij->ij", dt[1:], R[:-1])
+    return R[-1], M
 
 
-def _references(a: ImuStream, b: ImuStream, mag: MagStream | None, hard: np.ndarray | None, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Unit reference vectors (K,3) in B at each of the two times ``ends``: the up direction (both
-    IMUs' ``up_in_body`` averaged) and, with ``mag``, the horizontal field (hard iron ``hard``
-    removed, the samples within 0.15 s averaged); None where the field is missing at one end."""
-    up = up_in_body(a, ends) + up_in_body(b, ends)
-    up /= np.linalg.norm(up, axis=1, keepdims=True)
+def _references(up: np.ndarray, mag: MagStream | None, hard: np.ndarray | None, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Unit reference vectors (K,3) in B at each of the two times ``ends``: the up direction ``up``
+    (2,3) there and, with ``mag``, the horizontal field (hard iron ``hard`` removed, the samples
+    within 0.15 s averaged); None where the field is missing at one end."""
     if mag is None or hard is None:
         return up[:1], up[1:]
     R_B_S = mag.T_B_S[:3, :3]
@@ -380,14 +377,17 @@ def _references(a: ImuStream, b: ImuStream, mag: MagStream | None, hard: np.ndar
     return refs[0], refs[1]
 
 
-def _reference_bias(imus: tuple[ImuStream, ImuStream], mag: MagStream | None, hard: np.ndarray | None, starts: np.ndarray, window_s: float) -> np.ndarray | None:
+def _reference_bias(
+    imus: tuple[ImuStream, ImuStream], up: np.ndarray, mag: MagStream | None, hard: np.ndarray | None, starts: np.ndarray, window_s: float
+) -> np.ndarray | None:
     """Each IMU's gyro bias (2,3) rad/s against the reference vectors, least squares over windows
-    [s, s + window_s] for s in ``starts``: the miss rotation delta (rad, frame at s) that takes the
-    gyro-turned end references onto the start ones is -M b (:func:`_turned`); without the
-    magnetometer only its part across up counts. None without a usable window."""
+    [s, s + window_s] for s in ``starts`` (``up`` (S,2,3): the up direction in B at each window's
+    start and end): the miss rotation delta (rad, frame at s) that takes the gyro-turned end
+    references onto the start ones is -M b (:func:`_turned`); without the magnetometer only its
+    part across up counts. None without a usable window."""
     rows: list[list] = [[], []]
-    for t_a in starts:
-        refs = _references(*imus, mag, hard, np.array([t_a, t_a + window_s]))
+    for t_a, up_ends in zip(starts, up):
+        refs = _references(up_ends, mag, hard, np.array([t_a, t_a + window_s]))
         if refs is None:
             continue
         for i, imu in enumerate(imus):
@@ -423,6 +423,9 @@ def attribute_bias_jumps(
     :data:`NEAR_JUMP_S`; a jump not told apart this way (no window on a side, a share near 0)
     and an accelerometer jump alone stay on both.
     """
+    events = _events(jumps.gyro)
+    if not events:
+        return jumps, jumps
     a, b = imu_at_body_origin(imu1), imu_at_body_origin(imu2)
     one = BiasJumps(np.zeros_like(jumps.gyro), np.zeros_like(jumps.accel), jumps.peak_gyro_rads, jumps.peak_accel_mps2)
     two = BiasJumps(np.zeros_like(jumps.gyro), np.zeros_like(jumps.accel), jumps.peak_gyro_rads, jumps.peak_accel_mps2)
@@ -432,11 +435,16 @@ def attribute_bias_jumps(
         hard = hard_iron_fit(mag.field, up_in_body(imu1, mag.t) @ mag.T_B_S[:3, :3])
     t0, t1 = max(a.t[0], b.t[0]), min(a.t[-1], b.t[-1])
     offsets = np.arange(ATTRIBUTION_WINDOWS) * 0.5 * window_s
-    for lo, hi in _events(jumps.gyro):
+    for lo, hi in events:
         before = float(kf_t[lo]) - 1.0 - window_s - offsets
         after = float(kf_t[hi]) + 1.0 + offsets
-        bias_before = _reference_bias((a, b), mag, hard, before[before >= t0], window_s)
-        bias_after = _reference_bias((a, b), mag, hard, after[after + window_s <= t1], window_s)
+        before, after = before[before >= t0], after[after + window_s <= t1]
+        starts = np.concatenate([before, after])
+        times = np.concatenate([starts, starts + window_s])
+        up = up_in_body(a, times) + up_in_body(b, times)  # one filter pass per IMU for every window's start and end
+        up = (up / np.linalg.norm(up, axis=1, keepdims=True)).reshape(2, -1, 3).swapaxes(0, 1)
+        bias_before = _reference_bias((a, b), up[: len(before)], mag, hard, before, window_s)
+        bias_after = _reference_bias((a, b), up[len(before) :], mag, hard, after, window_s)
         target = None
         if bias_before is not None and bias_after is not None:
             c1, c2 = bias_after - bias_before
