@@ -3,7 +3,7 @@
 Two parts, both on fresh simulated ``mixed`` recordings (seeds never tuned on):
 
 1. **False alarms**: the fault detectors (two-IMU bias-jump test, baro step test, baro drift test
-   against TLIO's vertical, magnetometer field gate) on ``--fa-seeds`` fault-free recordings of ``--fa-duration`` s, and the same
+   against TLIO's vertical and against the pedestrian model's quiet windows, magnetometer field gate) on ``--fa-seeds`` fault-free recordings of ``--fa-duration`` s, and the same
    recordings with each detectable fault injected at the middle: what fires where.
 2. **Estimates**: for each fault (``mario_fg.sim.faults``, at the middle of the recording), the
    classical graph (+all, ``CLASSICAL``) and graph-fused TLIO (+all) through
@@ -35,6 +35,7 @@ from mario_fg.graph import gating
 from mario_fg.graph.builder import _window_mean, keyframe_times
 from mario_fg.graph.config import CLASSICAL, PROTECTIONS, GraphConfig
 from mario_fg.graph.learned import baro_drift_flags, keyframe_samples, learned_measurements, measurement_up
+from mario_fg.graph.pedestrian import pedestrian_windows, quiet_intervals
 from mario_fg.nets.features import recording_streams
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
@@ -101,17 +102,24 @@ def detect(job: tuple[int, float, str]) -> dict:
     ends = keyframe_samples(kf, rec)
     meas = learned_measurements(st, ends, "tlio-base", c.keyframe_hz)
     drift = baro_drift_flags(kf, alt, meas, measurement_up(meas, st, ends), c)
+    quiet = quiet_intervals(pedestrian_windows(rec.imu, kf, CLASSICAL), len(kf) - 1)
+    classical_drift = gating.baro_drift_correction(kf, alt, quiet, CLASSICAL.baro_drift_window_s, CLASSICAL.baro_drift_min_rate_mps)[1]
     gate = gating.mag_field_gate(rec.mag.field, rec.mag.T_B_S[:3, :3], gating.up_in_body(rec.imu, rec.mag.t), c.mag_gate_norm_tol_frac, c.mag_gate_dip_tol_deg)
     t_int = kf[:-1]
     return {
         "seed": seed, "duration_s": duration, "fault": fault,
         "gyro_jump_s": t_int[jumps.gyro].round(1).tolist(), "accel_jump_s": t_int[jumps.accel].round(1).tolist(),
         "baro_step_s": t_int[steps].round(1).tolist(),
-        "baro_drift_span_s": [round(float(t_int[drift].min()), 1), round(float(kf[1:][drift].max()), 1)] if drift.any() else [],
+        "baro_drift_span_s": _span(kf, drift), "classical_drift_span_s": _span(kf, classical_drift),
         "mag_rejected": int((~gate.keep).sum()), "mag_samples": int(len(gate.keep)),
         "mag_rejected_in_fault": int((~gate.keep[(rec.mag.t >= duration / 2) & (rec.mag.t < duration / 2 + 8.0)]).sum()) if fault == "mag-steel" else None,
         "peak_gyro_rads": jumps.peak_gyro_rads, "peak_accel_mps2": jumps.peak_accel_mps2,
     }
+
+
+def _span(kf: np.ndarray, flags: np.ndarray) -> list[float]:
+    """[first, last] time (s) of the flagged keyframe intervals, [] if none."""
+    return [round(float(kf[:-1][flags].min()), 1), round(float(kf[1:][flags].max()), 1)] if flags.any() else []
 
 
 def run_one(job: tuple[int, float, str, str, str]) -> dict:
@@ -161,12 +169,12 @@ def table(rows: list[dict], method: str, duration: float) -> list[str]:
 
 
 def fa_table(det: list[dict]) -> list[str]:
-    lines = ["| recording | gyro jump at (s) | accel jump at (s) | baro step at (s) | baro drift span (s) | mag rejected | peak gyro / accel jump statistic |",
+    lines = ["| recording | gyro jump at (s) | accel jump at (s) | baro step at (s) | baro drift span (s), learned / classical | mag rejected | peak gyro / accel jump statistic |",
              "|---|---|---|---|---|---|---|"]
     for d in sorted(det, key=lambda d: (d["fault"] != "clean", d["fault"], d["seed"])):
         fmt = lambda v: ", ".join(f"{x:g}" for x in v) or "none"  # noqa: E731
         mag = f"{d['mag_rejected']} / {d['mag_samples']}" + (f" ({d['mag_rejected_in_fault']} in the 8 s fault)" if d["mag_rejected_in_fault"] is not None else "")
-        drift = "-".join(f"{x:g}" for x in d["baro_drift_span_s"]) or "none"
+        drift = " / ".join("-".join(f"{x:g}" for x in d[k]) or "none" for k in ("baro_drift_span_s", "classical_drift_span_s"))
         lines.append(f"| {d['fault']} seed {d['seed']} | {fmt(d['gyro_jump_s'])} | {fmt(d['accel_jump_s'])} | {fmt(d['baro_step_s'])} | {drift} | {mag} | "
                      f"{d['peak_gyro_rads']:.4f} rad/s / {d['peak_accel_mps2']:.3f} m/s² |")
     return lines

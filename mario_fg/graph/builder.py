@@ -24,7 +24,7 @@ samples) and the IMU2 clock search range.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import gtsam
 import numpy as np
@@ -32,13 +32,14 @@ from gtsam.symbol_shorthand import B, C, V, X
 
 import factors
 from factors.batched import FactorBatches
-from mario_fg.data.recording import ImuStream, Recording
+from mario_fg.data.recording import BaroStream, ImuStream, Recording
 from mario_fg.estimate.strapdown import NavState
 from mario_fg.geometry import rotation_from_wxyz
 from mario_fg.graph import gating
 from mario_fg.graph.attitude import attitude_prior_factors
 from mario_fg.graph.config import DEFAULT_IMU_NOISE, GraphConfig
-from mario_fg.graph.pedestrian import add_pedestrian_factors
+from mario_fg.graph.pedestrian import PedestrianWindows, add_pedestrian_factors, pedestrian_windows, quiet_intervals, with_stairs
+from mario_fg.preprocess.baro import altitude_to_pressure
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
 
@@ -168,8 +169,8 @@ class ClassicalGraph:
     interval_factors: list[list[int]] = field(default_factory=list)
     keyframe_factors: list[list[int]] = field(default_factory=list)
     stillness: np.ndarray | None = None
-    pedestrian_still: np.ndarray | None = None
-    """Boolean per keyframe interval: inside a still window of the pedestrian model (``graph.pedestrian``)."""
+    pedestrian_quiet: np.ndarray | None = None
+    """Boolean per keyframe interval: inside a quiet window of the pedestrian model (``graph.pedestrian``)."""
     baro_altitude: np.ndarray | None = None
     detections: dict[str, int] = field(default_factory=dict)
     """Fault protections that fired: counts of flagged intervals or rejected samples."""
@@ -284,10 +285,15 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         cg.stillness = detect_stillness(rec.imu, kf_t, config)
         for k in np.flatnonzero(cg.stillness):
             add(factors.zero_velocity_factor(V(int(k) + 1), config.zupt_sigma), cg.interval_factors[k])
-    if config.pedestrian:
-        cg.detections.update(add_pedestrian_factors(cg, rec.imu, config, rec.baro if use_baro else None))
+    win = pedestrian_windows(rec.imu, kf_t, config) if config.pedestrian else None
     if use_baro:
-        _add_baro(rec, cg, config, add)
+        baro, drift = _baro_without_drift(rec.baro, cg, config, win)
+        if win is not None:
+            win = with_stairs(win, kf_t, baro, config)
+    if win is not None:
+        cg.detections.update(add_pedestrian_factors(cg, win, config))
+    if use_baro:
+        _add_baro(baro, rec.imu, drift, cg, config, add)
     if use_mag:
         _add_mag(rec, cg, config, add)
     if config.attitude_prior and use_mag:
@@ -298,26 +304,49 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
     return cg
 
 
-def _add_baro(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> None:
+def _keyframe_pressure(baro: BaroStream, kf_t: np.ndarray, keyframe_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean pressure (Pa) over each keyframe's 1/keyframe_hz window and whether it has samples."""
+    half = 0.5 / keyframe_hz
+    pressure = np.array([_window_mean(baro.t, baro.pressure, t - half, t + half) for t in kf_t])
+    counts = np.searchsorted(baro.t, kf_t + half) - np.searchsorted(baro.t, kf_t - half)
+    return pressure, counts > 0
+
+
+def _baro_without_drift(baro: BaroStream, cg: ClassicalGraph, config: GraphConfig, win: PedestrianWindows | None) -> tuple[BaroStream, np.ndarray]:
+    """The classical graph's baro drift test (``baro_drift_test`` with the pedestrian model):
+    ``baro`` with the pressure drift that its quiet windows show removed (``gating.baro_drift_correction``),
+    and the flagged keyframe intervals."""
     kf_t = cg.kf_t
-    half = 0.5 / config.keyframe_hz
-    pressure = np.array([_window_mean(rec.baro.t, rec.baro.pressure, t - half, t + half) for t in kf_t])
+    flags = np.zeros(len(kf_t) - 1, dtype=bool)
+    if not (config.baro_drift_test and win is not None and win.pairs):
+        return baro, flags
+    pressure, measured = _keyframe_pressure(baro, kf_t, config.keyframe_hz)
+    quiet = quiet_intervals(win, len(kf_t) - 1)
+    if config.bridge_gaps:
+        quiet &= measured[1:] & measured[:-1]
+    drift, flags = gating.baro_drift_correction(
+        kf_t, factors.isa_altitude_from_pressure(pressure), quiet, config.baro_drift_window_s, config.baro_drift_min_rate_mps
+    )
+    cg.detections["baro_drift_intervals"] = int(flags.sum())
+    if not flags.any():
+        return baro, flags
+    altitude = factors.isa_altitude_from_pressure(baro.pressure) - np.interp(baro.t, kf_t, drift)
+    return replace(baro, pressure=altitude_to_pressure(altitude)), flags
+
+
+def _add_baro(baro: BaroStream, imu: ImuStream, drift: np.ndarray, cg: ClassicalGraph, config: GraphConfig, add) -> None:
+    """Barometric altitude factors at the keyframes and the baro-bias random walk (widened over
+    the ``drift`` intervals and at pressure steps)."""
+    kf_t = cg.kf_t
+    pressure, measured = _keyframe_pressure(baro, kf_t, config.keyframe_hz)
+    if not config.bridge_gaps:
+        measured = np.ones(len(kf_t), dtype=bool)
     cg.baro_altitude = factors.isa_altitude_from_pressure(pressure)
-    counts = np.searchsorted(rec.baro.t, kf_t + half) - np.searchsorted(rec.baro.t, kf_t - half)
-    measured = counts > 0 if config.bridge_gaps else np.ones(len(kf_t), dtype=bool)
     steps = np.zeros(len(kf_t) - 1, dtype=bool)
     if config.baro_step_test:
-        steps = gating.baro_step_intervals(kf_t, cg.baro_altitude, rec.imu, config.baro_step_k_sigma, config.baro_step_min_m)
+        steps = gating.baro_step_intervals(kf_t, cg.baro_altitude, imu, config.baro_step_k_sigma, config.baro_step_min_m)
         steps &= measured[1:] & measured[:-1]
         cg.detections["baro_step_intervals"] = int(steps.sum())
-    drift = np.zeros(len(kf_t) - 1, dtype=bool)
-    if config.baro_drift_test and cg.pedestrian_still is not None:
-        still = cg.pedestrian_still & measured[1:] & measured[:-1]
-        drift = gating.baro_drift_intervals(
-            kf_t, cg.baro_altitude, np.zeros(len(kf_t)), still, config.baro_drift_window_s, config.baro_drift_min_rate_mps,
-            config.baro_drift_min_still_frac,
-        )
-        cg.detections["baro_drift_intervals"] = int(drift.sum())
     cg.detections["baro_unmeasured_keyframes"] = int((~measured).sum())
     for k, p in enumerate(pressure):
         bucket = cg.keyframe_factors[k]
@@ -326,7 +355,7 @@ def _add_baro(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> N
         if k == 0:
             continue
         dt = float(kf_t[k] - kf_t[k - 1])
-        rw = config.baro_step_sigma_m / np.sqrt(dt) if steps[k - 1] else config.baro_drift_sigma_m if drift[k - 1] else config.baro_bias_rw
+        rw = config.baro_step_sigma_m / np.sqrt(dt) if steps[k - 1] else config.baro_drift_corrected_sigma_m if drift[k - 1] else config.baro_bias_rw
         cg.baro_walk[k - 1] = cg.graph.size()
         add(factors.random_walk_factor(baro_bias_key(k - 1), baro_bias_key(k), rw, dt), bucket)
 

@@ -101,8 +101,8 @@ class GraphConfig:
     step length ``ped_step_length`` = (L0, alpha) of L = L0 (f / 1.8)^alpha, f the step
     frequency (steps/s), one tread ``ped_stair_tread_m`` per step on
     stairs found by the barometer, fitted by ``scripts/calibrate_pedestrian.py`` on the
-    protocol's train split; stillness windows with zero displacement and zero velocity); the
-    learned graphs have learned displacements instead.
+    protocol's train split; stillness windows with zero displacement and zero velocity; quiet
+    windows, the reference of the baro drift test); the learned graphs have learned displacements instead.
 
     Fault protections (``graph.gating``; on by default,
     ``without_protection()`` turns them off, by name of ``PROTECTIONS``, for comparisons;
@@ -121,9 +121,18 @@ class GraphConfig:
       the baro altitude change and the learned factors' vertical displacement differ by more
       than ``baro_drift_min_rate_mps`` x the window (a weather front, air handling), the baro
       bias walks with ``baro_drift_sigma_m`` (m/sqrt(s)) and the learned factors inside keep their
-      vertical: the network carries the altitude there (``graph.learned``). In the classical graph
-      the reference is the pedestrian model's still windows (no vertical motion), tested where
-      they cover ``baro_drift_min_still_frac`` of the window.
+      vertical: the network carries the altitude there (``graph.learned``). The classical graph
+      has no learned vertical; its reference is the pedestrian model's quiet windows (no steps,
+      specific-force spread under ``ped_quiet_accel_std``: a standing or sitting head does not
+      climb). The drift rate is the weighted median of the baro slopes over the quiet runs within
+      the window (``gating.baro_drift_rate``), interpolated across walks; where it exceeds
+      ``baro_drift_min_rate_mps`` the drift is removed from the barometer before the stairs of the
+      pedestrian model and the baro factors read it (``gating.baro_drift_correction``; over walks
+      without quiet runs near, at the median baro rate of the walking seconds, most walking being
+      level), and the baro bias walks with ``baro_drift_corrected_sigma_m`` there. Freeing the bias
+      instead (``baro_drift_sigma_m``) left the IMU alone to hold the altitude, and the front's
+      apparent 0.08 m per step turned level walking into stairs with short steps (classical +all
+      22.84 m against 8.59 m clean on 9402 / 9403).
     * ``bias_jump_test`` (with the second IMU): a jump of the two IMUs' gyro or accelerometer bias
       difference lets that sensor's bias jump in that interval (sigmas ``bias_jump_gyro_sigma``
       rad/s, ``bias_jump_accel_sigma`` m/s^2); floors ``bias_jump_min_*``; not within 2 s of a
@@ -184,7 +193,7 @@ class GraphConfig:
     baro_drift_window_s: float = 60.0
     baro_drift_min_rate_mps: float = 0.05
     baro_drift_sigma_m: float = 0.5
-    baro_drift_min_still_frac: float = 0.1
+    baro_drift_corrected_sigma_m: float = 0.05
     bias_jump_test: bool = True
     bias_jump_k_sigma: float = 6.0
     bias_jump_min_gyro_rads: float = 0.01
@@ -217,6 +226,7 @@ class GraphConfig:
     ped_sigma_frac: float = 0.2
     ped_lateral_frac: float = 0.1
     ped_sigma_m: float = 0.05
+    ped_quiet_accel_std: float = 0.5
     ped_still_accel_std: float = 0.3
     ped_still_gyro_std: float = 0.1
     ped_still_sigma_m: float = 0.1

@@ -231,6 +231,102 @@ def baro_drift_intervals(
     return np.cumsum(marks)[:-1] > 0
 
 
+BARO_RUN_ERROR_M = 0.1
+"""Error (m) of the baro height change over a quiet run from what is not weather: a posture change
+(sitting down drops the head 0.3-0.4 m, partly inside a run) or a 2-Pa door / air-handling step."""
+
+
+def _cells(kf_t: np.ndarray) -> np.ndarray:
+    """1-s cell edges (s) over the keyframe span."""
+    return np.arange(kf_t[0], kf_t[-1] + 1.0, 1.0)
+
+
+def _on_intervals(kf_t: np.ndarray, edges: np.ndarray, per_cell: np.ndarray) -> np.ndarray:
+    mid = 0.5 * (kf_t[1:] + kf_t[:-1])
+    return per_cell[np.clip(np.floor(mid - edges[0]).astype(int), 0, len(per_cell) - 1)]
+
+
+def baro_drift_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, window_s: float, min_rate_mps: float) -> np.ndarray:
+    """Per keyframe interval: the rate (m/s) at which the barometric ``altitude`` (m, at the
+    keyframes ``kf_t``) changes while the head does not climb (the ``quiet`` intervals), over the
+    ``window_s`` centred on it; nan where that is not known to a quarter of ``min_rate_mps``.
+
+    Each run of consecutive quiet intervals, L s long, gives a least-squares slope of the altitude
+    over its keyframes, with an error of about ``BARO_RUN_ERROR_M`` / L; the rate is the median of
+    the slopes of the runs centred within the window, weighted by L^2, and known where
+    ``BARO_RUN_ERROR_M`` / sqrt(sum L^2) <= ``min_rate_mps`` / 4 (one 8-s sit at 0.05 m/s).
+    """
+    edges = _cells(kf_t)
+    runs = [(a, b) for a, b in _events(quiet) if b - a >= 2]
+    if len(kf_t) < 2 or not runs:
+        return np.full(max(len(kf_t) - 1, 0), np.nan)
+    centre, slope, weight = (np.zeros(len(runs)) for _ in range(3))
+    for r, (a, b) in enumerate(runs):
+        t = kf_t[a : b + 1] - kf_t[a : b + 1].mean()
+        h = altitude[a : b + 1]
+        slope[r] = float(t @ (h - h.mean())) / max(float(t @ t), 1e-12)
+        centre[r] = 0.5 * (kf_t[a] + kf_t[b])
+        weight[r] = (kf_t[b] - kf_t[a]) ** 2
+    order = np.argsort(centre)
+    centre, slope, weight = centre[order], slope[order], weight[order]
+    mid = edges[:-1] + 0.5
+    lo = np.searchsorted(centre, mid - 0.5 * window_s)
+    hi = np.searchsorted(centre, mid + 0.5 * window_s, side="right")
+    need = (4.0 * BARO_RUN_ERROR_M / min_rate_mps) ** 2
+    rate = np.full(len(mid), np.nan)
+    for g, (i, j) in enumerate(zip(lo, hi)):
+        if weight[i:j].sum() >= need:
+            k = np.argsort(slope[i:j])
+            cw = np.cumsum(weight[i:j][k])
+            rate[g] = slope[i:j][k][np.searchsorted(cw, 0.5 * cw[-1])]
+    return _on_intervals(kf_t, edges, rate)
+
+
+def level_walking_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, window_s: float) -> np.ndarray:
+    """Per keyframe interval: the median rate (m/s) of the barometric ``altitude`` over the 1-s
+    cells that are not ``quiet`` within the ``window_s`` centred on it (nan where they fill less
+    than half of it). Most walking is on the level, so where a drift is known to be there this is
+    its rate; on stairs it is the climb (so it is never used to detect a drift)."""
+    edges = _cells(kf_t)
+    if len(kf_t) < 2 or len(edges) < 2:
+        return np.full(max(len(kf_t) - 1, 0), np.nan)
+    slope = np.diff(np.interp(edges, kf_t, altitude))
+    moving = np.interp(edges[:-1] + 0.5, 0.5 * (kf_t[1:] + kf_t[:-1]), quiet.astype(float)) < 0.5
+    half = max(int(round(0.5 * window_s)), 1)
+    rate = np.full(len(slope), np.nan)
+    for g in range(len(slope)):
+        sel = slope[max(g - half, 0) : g + half][moving[max(g - half, 0) : g + half]]
+        if len(sel) >= half:
+            rate[g] = float(np.median(sel))
+    return _on_intervals(kf_t, edges, rate)
+
+
+def baro_drift_correction(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, window_s: float, min_rate_mps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pressure drift seen by the barometer, from the intervals where the head does not climb.
+
+    Returns (drift (K,) m of apparent altitude at the keyframes, flags (K-1,)). The drift rate is
+    :func:`baro_drift_rate` where that is known, else the :func:`level_walking_rate`, else the
+    known rates interpolated linearly (a front changes slowly). Flagged are the spans where that
+    rate exceeds ``min_rate_mps`` (a weather front, air handling) that contain an interval where
+    the quiet runs alone show it: level walks can be stairs, so they only follow a drift, never
+    find one. Over the flagged spans the drift grows at that rate; 0 elsewhere.
+    ``altitude - drift`` is the barometric altitude with the drift removed.
+    """
+    quiet_rate = baro_drift_rate(kf_t, altitude, quiet, window_s, min_rate_mps)
+    known = ~np.isnan(quiet_rate)
+    seen = known & (np.abs(np.nan_to_num(quiet_rate)) > min_rate_mps)
+    flags = np.zeros(len(quiet_rate), dtype=bool)
+    if not seen.any():
+        return np.zeros(len(kf_t)), flags
+    mid = 0.5 * (kf_t[1:] + kf_t[:-1])
+    walking = level_walking_rate(kf_t, altitude, quiet, window_s)
+    interpolated = np.interp(mid, mid[known], quiet_rate[known])
+    rate = np.where(known, quiet_rate, np.where(np.isnan(walking), interpolated, walking))
+    for a, b in _events(np.abs(rate) > min_rate_mps):
+        flags[a:b] = seen[a:b].any()
+    return np.concatenate([[0.0], np.cumsum(np.where(flags, rate, 0.0) * np.diff(kf_t))]), flags
+
+
 def _dilate(flags: np.ndarray) -> np.ndarray:
     out = flags.copy()
     out[1:] |= flags[:-1]

@@ -35,6 +35,11 @@ What the field uses for head- or body-worn IMUs without learning (pedestrian dea
   walk ``ped_sigma_frac`` N L + ``ped_sigma_m``, across it ``ped_lateral_frac`` N L +
   ``ped_sigma_m``, no robust kernel by default (``ped_robust``: with a Huber kernel a 5-min
   solve settled in a minimum that treated the step factors as outliers, ATE 67 km against 13 m).
+* **Quiet**: a window without steps whose specific-force spread is below ``ped_quiet_accel_std``
+  (standing, sitting, looking around): the head does not climb, the reference of the classical
+  graph's baro drift test (``graph.gating.baro_drift_correction``). On simulated ``mixed``
+  recordings 20-50 % of windows are quiet; of those, the few with more than 5 cm of true head
+  height change were sitting down or standing up.
 * **Stillness**: a window without steps whose specific-force and rate spreads are below
   ``ped_still_accel_std`` / ``ped_still_gyro_std`` gets d = 0 (sigma ``ped_still_sigma_m``)
   and a zero-velocity factor at its end keyframe (sigma ``ped_still_velocity_sigma``: head
@@ -43,7 +48,7 @@ What the field uses for head- or body-worn IMUs without learning (pedestrian dea
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -225,48 +230,73 @@ def baro_rise(baro: BaroStream, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
 
 @dataclass
 class PedestrianWindows:
-    """Per window (keyframes i -> j): steps N, step frequency (Hz), still flag, stair fraction,
-    walking direction (rad, in H_i), and the model's displacement along the walk N L (m)."""
+    """Per window (keyframes i -> j): steps N, step frequency (Hz), still flag, quiet flag (no
+    steps, specific-force spread below ``ped_quiet_accel_std``: standing, sitting, looking
+    around; a head that does not climb), stair fraction, walking direction (rad, in H_i), and the
+    model's displacement along the walk N L (m)."""
 
     pairs: list[tuple[int, int]]
     steps: np.ndarray
     frequency: np.ndarray
     still: np.ndarray
+    quiet: np.ndarray
     stairs: np.ndarray
     direction: np.ndarray
     forward_m: np.ndarray
 
 
 def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig, baro: BaroStream | None = None) -> PedestrianWindows:
-    """Steps, stillness, stairs (with ``baro``) and walking direction over non-overlapping
-    ``ped_window_s`` windows of keyframes ``kf_t`` (s)."""
+    """Steps, stillness, stairs (with ``baro``, :func:`with_stairs`) and walking direction over
+    non-overlapping ``ped_window_s`` windows of keyframes ``kf_t`` (s)."""
     sig = pedestrian_signals(imu, config)
     per = max(int(round(config.ped_window_s / float(np.median(np.diff(kf_t))))), 1) if len(kf_t) > 1 else 1
     starts = np.arange(0, len(kf_t) - per, per)
     pairs = [(int(i), int(i + per)) for i in starts]
     if not pairs:
         empty = np.zeros(0)
-        return PedestrianWindows([], empty, empty, np.zeros(0, dtype=bool), empty, empty, empty)
+        none = np.zeros(0, dtype=bool)
+        return PedestrianWindows([], empty, empty, none, none, empty, empty, empty)
     ti, tj = kf_t[starts], kf_t[starts + per]
     phase = step_phase(sig.steps, np.r_[ti, tj], config.ped_max_step_s)
     n = phase[len(ti) :] - phase[: len(ti)]
     freq = step_frequency(sig.steps, 0.5 * (ti + tj), config.ped_max_step_s)
     still = np.zeros(len(pairs), dtype=bool)
+    quiet = np.zeros(len(pairs), dtype=bool)
     for k, (a, b) in enumerate(zip(ti, tj)):
         sel = (sig.t >= a) & (sig.t < b)
         if not sig.measured[sel].all() or sel.sum() < 3:
             n[k] = 0.0  # over a dropout: neither still nor walking, no factor
         elif n[k] == 0.0:
-            still[k] = sig.f_norm[sel].std() < config.ped_still_accel_std and sig.w_norm[sel].std() < config.ped_still_gyro_std
+            f_std = sig.f_norm[sel].std()
+            quiet[k] = f_std < config.ped_quiet_accel_std
+            still[k] = f_std < config.ped_still_accel_std and sig.w_norm[sel].std() < config.ped_still_gyro_std
     length = np.clip(step_length(freq, config.ped_step_length), 0.0, config.ped_max_step_length_m)
-    stairs = np.zeros(len(pairs))
-    if baro is not None and len(baro.t) > 1:
-        stairs = stair_fraction(baro_rise(baro, ti, tj) / np.maximum(n, 1.0), config.ped_stair_rise_m)
-        length = (1.0 - stairs) * length + stairs * config.ped_stair_tread_m
     direction = walking_direction(sig, ti, tj, config.ped_direction_margin_s, config.ped_direction_min_ratio)
-    return PedestrianWindows(
-        pairs=pairs, steps=n, frequency=freq, still=still, stairs=stairs, direction=direction, forward_m=n * length
+    win = PedestrianWindows(
+        pairs=pairs, steps=n, frequency=freq, still=still, quiet=quiet, stairs=np.zeros(len(pairs)), direction=direction,
+        forward_m=n * length,
     )
+    return win if baro is None else with_stairs(win, kf_t, baro, config)
+
+
+def with_stairs(win: PedestrianWindows, kf_t: np.ndarray, baro: BaroStream, config: GraphConfig) -> PedestrianWindows:
+    """``win`` with its stair fractions from the barometric height change per step of ``baro``
+    and, on stairs, one tread ``ped_stair_tread_m`` per step instead of the level step length."""
+    if not win.pairs or len(baro.t) < 2:
+        return win
+    i, j = np.array(win.pairs).T
+    stairs = stair_fraction(baro_rise(baro, kf_t[i], kf_t[j]) / np.maximum(win.steps, 1.0), config.ped_stair_rise_m)
+    level = win.forward_m / np.maximum(win.steps, 1e-9)
+    forward = win.steps * ((1.0 - stairs) * level + stairs * config.ped_stair_tread_m)
+    return replace(win, stairs=stairs, forward_m=np.where(win.steps > 0, forward, 0.0))
+
+
+def quiet_intervals(win: PedestrianWindows, n_intervals: int) -> np.ndarray:
+    """Boolean per keyframe interval (``n_intervals`` of them): inside a quiet window of ``win``."""
+    quiet = np.zeros(n_intervals, dtype=bool)
+    for (i, j), q in zip(win.pairs, win.quiet):
+        quiet[i:j] = q
+    return quiet
 
 
 def fit_step_length(steps: np.ndarray, frequency: np.ndarray, distance_m: np.ndarray) -> tuple[float, float]:
@@ -278,13 +308,10 @@ def fit_step_length(steps: np.ndarray, frequency: np.ndarray, distance_m: np.nda
     return float(np.exp(coef[0])), float(coef[1])
 
 
-def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConfig, baro: BaroStream | None = None) -> dict[str, int]:
-    """Add the pedestrian displacement and stillness factors of ``imu`` (stairs from ``baro``
-    where given) to ``cg``; returns counts by name."""
-    win = pedestrian_windows(imu, cg.kf_t, config, baro)
-    cg.pedestrian_still = np.zeros(len(cg.kf_t) - 1, dtype=bool)
-    for (i, j), still in zip(win.pairs, win.still):
-        cg.pedestrian_still[i:j] = still
+def add_pedestrian_factors(cg: ClassicalGraph, win: PedestrianWindows, config: GraphConfig) -> dict[str, int]:
+    """Add the pedestrian displacement and stillness factors of the windows ``win``
+    (:func:`pedestrian_windows`) to ``cg``; returns counts by name."""
+    cg.pedestrian_quiet = quiet_intervals(win, len(cg.kf_t) - 1)
     moving = 0
     for (i, j), n, d, still, delta in zip(win.pairs, win.steps, win.forward_m, win.still, win.direction):
         if still:
@@ -306,6 +333,7 @@ def add_pedestrian_factors(cg: ClassicalGraph, imu: ImuStream, config: GraphConf
     return {
         "pedestrian_step_windows": moving,
         "pedestrian_still_windows": int(win.still.sum()),
+        "pedestrian_quiet_windows": int(win.quiet.sum()),
         "pedestrian_steps": int(round(win.steps.sum())),
         "pedestrian_stair_windows": int(np.sum(win.stairs >= 0.5)),
     }

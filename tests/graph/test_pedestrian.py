@@ -118,7 +118,7 @@ def test_steps_and_distance_of_a_simulated_walk(walk):
     true = np.linalg.norm(np.diff(np.column_stack([np.interp(kf[[i for i, _ in win.pairs] + [win.pairs[-1][1]]], gt.t, gt.p[:, k]) for k in range(2)]), axis=0), axis=1)
     assert win.forward_m.sum() == pytest.approx(true.sum(), rel=0.25)
     walking = true > 0.5
-    assert np.all(win.steps[walking] >= 1.0) and not win.still[walking].any()
+    assert np.all(win.steps[walking] >= 1.0) and not win.still[walking].any() and not win.quiet[walking].any()
 
 
 def test_still_person_gets_zero_displacement_windows():
@@ -131,6 +131,7 @@ def test_still_person_gets_zero_displacement_windows():
     moved = np.linalg.norm(p[:, 1] - p[:, 0], axis=1)
     assert win.still.any()
     assert np.all(moved[win.still] < 0.3)
+    assert np.all(win.quiet[win.still]) and np.all(moved[win.quiet] < 0.3)
 
 
 def test_the_classical_graph_gets_the_factors_only_when_asked(walk):

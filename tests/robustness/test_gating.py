@@ -145,6 +145,45 @@ def test_baro_drift_test_flags_the_windows_of_a_ramp_the_reference_does_not_show
     assert not gating.baro_drift_intervals(kf, climb + front, reference, np.zeros_like(measured), 60.0, 0.05).any()
 
 
+def _office_day(front_rate: float):
+    """5 min alternating 20-s sits (quiet) and 20-s walks, one walk up 3 m of stairs, a later one
+    down again; baro altitude = head height + a front of ``front_rate`` m/s from 50 to 230 s + noise."""
+    kf = np.arange(0.0, 300.0, 0.1)
+    t = kf[:-1]
+    quiet = (t // 20.0) % 2 == 0
+    height = np.clip(kf - 105.0, 0.0, 11.0) * 0.27 - np.clip(kf - 185.0, 0.0, 11.0) * 0.27
+    front = np.clip(kf - 50.0, 0.0, 180.0) * front_rate
+    baro = height + front + np.random.default_rng(1).normal(0.0, 0.04, len(kf))
+    return kf, quiet, height, baro
+
+
+def test_baro_drift_correction_removes_a_front_seen_while_sitting_and_keeps_the_stairs():
+    kf, quiet, height, baro = _office_day(0.14)
+    rate = gating.baro_drift_rate(kf, baro, quiet, 60.0, 0.05)
+    t = kf[:-1]
+    inside = (t > 80.0) & (t < 200.0)
+    known = inside & ~np.isnan(rate)
+    assert known.sum() > 300 and np.abs(rate[known] - 0.14).max() < 0.01
+    drift, flags = gating.baro_drift_correction(kf, baro, quiet, 60.0, 0.05)
+    assert flags[inside].all() and not flags[(t < 20.0) | (t > 260.0)].any()
+    err = baro - drift - height
+    assert np.abs(err - err[0]).max() < 3.5  # the raw error grows to 25 m; the rest is at the front's two ends
+    assert np.ptp(err[800:2000]) < 0.3  # inside the front the rate is right
+    assert np.abs((baro - drift)[1200] - (baro - drift)[1000] - 3.0) < 0.5  # the 3-m flight survives
+
+
+def test_baro_drift_correction_takes_no_posture_change_or_stairs_for_a_front():
+    kf, quiet, height, baro = _office_day(0.0)
+    drift, flags = gating.baro_drift_correction(kf, baro, quiet, 60.0, 0.05)
+    assert not flags.any() and not drift.any()
+    t = kf[:-1]
+    short = quiet & ((t % 40.0) < 5.0)  # only 5-s pauses, one of them sitting down (0.4 m) and one a 2-Pa step
+    sit = baro - 0.4 * (kf >= 82.0) + 0.17 * (kf >= 162.0)
+    assert not gating.baro_drift_correction(kf, sit, short, 60.0, 0.05)[1].any()
+    assert np.isnan(gating.baro_drift_rate(kf, sit, short, 60.0, 0.05)).all()
+    assert not gating.baro_drift_correction(kf, baro + 0.14 * kf, np.zeros_like(quiet), 60.0, 0.05)[1].any()  # stairs all day: no reference
+
+
 def test_bias_jump_test_does_not_take_a_dropout_for_a_jump():
     from mario_fg.sim.faults import Dropout
 
