@@ -32,10 +32,10 @@ from _common import provenance, score, single_thread
 import factors
 from mario_fg.atomic import write_report
 from mario_fg.graph import gating
-from mario_fg.graph.builder import _window_mean, keyframe_times
+from mario_fg.graph.builder import _window_mean, baro_without_drift, keyframe_times
 from mario_fg.graph.config import CLASSICAL, PROTECTIONS, GraphConfig
 from mario_fg.graph.learned import baro_drift_flags, keyframe_samples, learned_measurements, measurement_up
-from mario_fg.graph.pedestrian import pedestrian_windows, quiet_intervals
+from mario_fg.graph.pedestrian import pedestrian_windows
 from mario_fg.nets.features import recording_streams
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
@@ -102,8 +102,7 @@ def detect(job: tuple[int, float, str]) -> dict:
     ends = keyframe_samples(kf, rec)
     meas = learned_measurements(st, ends, "tlio-base", c.keyframe_hz)
     drift = baro_drift_flags(kf, alt, meas, measurement_up(meas, st, ends), c)
-    quiet = quiet_intervals(pedestrian_windows(rec.imu, kf, CLASSICAL), len(kf) - 1)
-    classical_drift = gating.baro_drift_correction(kf, alt, quiet, CLASSICAL.baro_drift_window_s, CLASSICAL.baro_drift_min_rate_mps)[1]
+    classical_drift = baro_without_drift(rec.baro, kf, pedestrian_windows(rec.imu, kf, CLASSICAL), CLASSICAL)[2]
     gate = gating.mag_field_gate(rec.mag.field, rec.mag.T_B_S[:3, :3], gating.up_in_body(rec.imu, rec.mag.t), c.mag_gate_norm_tol_frac, c.mag_gate_dip_tol_deg)
     t_int = kf[:-1]
     return {

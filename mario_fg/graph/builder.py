@@ -287,8 +287,11 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
             add(factors.zero_velocity_factor(V(int(k) + 1), config.zupt_sigma), cg.interval_factors[k])
     win = pedestrian_windows(rec.imu, kf_t, config) if config.pedestrian else None
     if use_baro:
-        baro, drift = _baro_without_drift(rec.baro, cg, config, win)
+        baro, drift = rec.baro, np.zeros(n - 1, dtype=bool)
         if win is not None:
+            baro, _, drift = baro_without_drift(rec.baro, kf_t, win, config)
+            if config.baro_drift_test:
+                cg.detections["baro_drift_intervals"] = int(drift.sum())
             win = with_stairs(win, kf_t, baro, config)
     if win is not None:
         cg.detections.update(add_pedestrian_factors(cg, win, config))
@@ -312,14 +315,13 @@ def _keyframe_pressure(baro: BaroStream, kf_t: np.ndarray, keyframe_hz: float) -
     return pressure, counts > 0
 
 
-def _baro_without_drift(baro: BaroStream, cg: ClassicalGraph, config: GraphConfig, win: PedestrianWindows | None) -> tuple[BaroStream, np.ndarray]:
-    """The classical graph's baro drift test (``baro_drift_test`` with the pedestrian model):
-    ``baro`` with the pressure drift that its quiet windows show removed (``gating.baro_drift_correction``),
-    and the flagged keyframe intervals."""
-    kf_t = cg.kf_t
-    flags = np.zeros(len(kf_t) - 1, dtype=bool)
-    if not (config.baro_drift_test and win is not None and win.pairs):
-        return baro, flags
+def baro_without_drift(baro: BaroStream, kf_t: np.ndarray, win: PedestrianWindows, config: GraphConfig) -> tuple[BaroStream, np.ndarray, np.ndarray]:
+    """The classical graph's baro drift test (``baro_drift_test``) against the quiet windows of the
+    pedestrian model ``win``: (``baro`` with the drift removed, the drift (K,) m of apparent altitude
+    at the keyframes ``kf_t``, the flagged keyframe intervals (K-1,)); ``gating.baro_drift_correction``."""
+    flags = np.zeros(max(len(kf_t) - 1, 0), dtype=bool)
+    if not (config.baro_drift_test and win.pairs):
+        return baro, np.zeros(len(kf_t)), flags
     pressure, measured = _keyframe_pressure(baro, kf_t, config.keyframe_hz)
     quiet = quiet_intervals(win, len(kf_t) - 1)
     if config.bridge_gaps:
@@ -327,11 +329,10 @@ def _baro_without_drift(baro: BaroStream, cg: ClassicalGraph, config: GraphConfi
     drift, flags = gating.baro_drift_correction(
         kf_t, factors.isa_altitude_from_pressure(pressure), quiet, config.baro_drift_window_s, config.baro_drift_min_rate_mps
     )
-    cg.detections["baro_drift_intervals"] = int(flags.sum())
     if not flags.any():
-        return baro, flags
+        return baro, drift, flags
     altitude = factors.isa_altitude_from_pressure(baro.pressure) - np.interp(baro.t, kf_t, drift)
-    return replace(baro, pressure=altitude_to_pressure(altitude)), flags
+    return replace(baro, pressure=altitude_to_pressure(altitude)), drift, flags
 
 
 def _add_baro(baro: BaroStream, imu: ImuStream, drift: np.ndarray, cg: ClassicalGraph, config: GraphConfig, add) -> None:

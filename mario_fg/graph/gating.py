@@ -231,6 +231,9 @@ def baro_drift_intervals(
     return np.cumsum(marks)[:-1] > 0
 
 
+MIN_AGREEING_RUNS = 3
+"""Pauses (quiet runs of two or more seconds) that, agreeing, make a drift rate known without a long one."""
+MIN_AGREEING_RUN_S = 1.5
 BARO_RUN_ERROR_M = 0.1
 """Error (m) of the baro height change over a quiet run from what is not weather: a posture change
 (sitting down drops the head 0.3-0.4 m, partly inside a run) or a 2-Pa door / air-handling step."""
@@ -249,36 +252,49 @@ def _on_intervals(kf_t: np.ndarray, edges: np.ndarray, per_cell: np.ndarray) -> 
 def baro_drift_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, window_s: float, min_rate_mps: float) -> np.ndarray:
     """Per keyframe interval: the rate (m/s) at which the barometric ``altitude`` (m, at the
     keyframes ``kf_t``) changes while the head does not climb (the ``quiet`` intervals), over the
-    ``window_s`` centred on it; nan where that is not known to a quarter of ``min_rate_mps``.
+    ``window_s`` centred on it; nan where that is not known well enough.
 
     Each run of consecutive quiet intervals, L s long, gives a least-squares slope of the altitude
-    over its keyframes, with an error of about ``BARO_RUN_ERROR_M`` / L; the rate is the median of
-    the slopes of the runs centred within the window, weighted by L^2, and known where
-    ``BARO_RUN_ERROR_M`` / sqrt(sum L^2) <= ``min_rate_mps`` / 4 (one 8-s sit at 0.05 m/s).
+    over its keyframes; the rate is the median of the slopes of the runs centred within the
+    window, weighted by L^2. A run's slope is off by about ``BARO_RUN_ERROR_M`` / L where a posture
+    change or a small pressure step falls inside it, so the rate is known where either
+    ``BARO_RUN_ERROR_M`` / sqrt(sum L^2) <= ``min_rate_mps`` / 4 (one 8-s sit at 0.05 m/s), or at
+    least ``MIN_AGREEING_RUNS`` pauses of two or more seconds all lie within ``min_rate_mps`` / 2 of
+    the median, plus twice their slope's noise (the median residual of the runs' fits over
+    sqrt(sum (t - mean t)^2)): one corrupted pause cannot fake a drift that several independent
+    ones agree on.
     """
     edges = _cells(kf_t)
     runs = [(a, b) for a, b in _events(quiet) if b - a >= 2]
     if len(kf_t) < 2 or not runs:
         return np.full(max(len(kf_t) - 1, 0), np.nan)
-    centre, slope, weight = (np.zeros(len(runs)) for _ in range(3))
+    centre, slope, weight, spread, rms = (np.zeros(len(runs)) for _ in range(5))
     for r, (a, b) in enumerate(runs):
         t = kf_t[a : b + 1] - kf_t[a : b + 1].mean()
-        h = altitude[a : b + 1]
-        slope[r] = float(t @ (h - h.mean())) / max(float(t @ t), 1e-12)
+        h = altitude[a : b + 1] - altitude[a : b + 1].mean()
+        spread[r] = max(float(t @ t), 1e-12)
+        slope[r] = float(t @ h) / spread[r]
+        rms[r] = float(np.sqrt(np.mean((h - slope[r] * t) ** 2)))
         centre[r] = 0.5 * (kf_t[a] + kf_t[b])
         weight[r] = (kf_t[b] - kf_t[a]) ** 2
     order = np.argsort(centre)
-    centre, slope, weight = centre[order], slope[order], weight[order]
+    centre, slope, weight, spread = centre[order], slope[order], weight[order], spread[order]
+    tolerance = 0.5 * min_rate_mps + 2.0 * float(np.median(rms)) / np.sqrt(spread)
     mid = edges[:-1] + 0.5
     lo = np.searchsorted(centre, mid - 0.5 * window_s)
     hi = np.searchsorted(centre, mid + 0.5 * window_s, side="right")
     need = (4.0 * BARO_RUN_ERROR_M / min_rate_mps) ** 2
     rate = np.full(len(mid), np.nan)
     for g, (i, j) in enumerate(zip(lo, hi)):
-        if weight[i:j].sum() >= need:
-            k = np.argsort(slope[i:j])
-            cw = np.cumsum(weight[i:j][k])
-            rate[g] = slope[i:j][k][np.searchsorted(cw, 0.5 * cw[-1])]
+        if j <= i:
+            continue
+        k = np.argsort(slope[i:j])
+        cw = np.cumsum(weight[i:j][k])
+        median = slope[i:j][k][np.searchsorted(cw, 0.5 * cw[-1])]
+        pause = weight[i:j] >= MIN_AGREEING_RUN_S**2
+        agree = pause.sum() >= MIN_AGREEING_RUNS and np.all(np.abs(slope[i:j] - median)[pause] <= tolerance[i:j][pause])
+        if cw[-1] >= need or agree:
+            rate[g] = median
     return _on_intervals(kf_t, edges, rate)
 
 
@@ -305,14 +321,17 @@ def baro_drift_correction(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndar
     """Pressure drift seen by the barometer, from the intervals where the head does not climb.
 
     Returns (drift (K,) m of apparent altitude at the keyframes, flags (K-1,)). The drift rate is
-    :func:`baro_drift_rate` where that is known, else the :func:`level_walking_rate`, else the
-    known rates interpolated linearly (a front changes slowly). Flagged are the spans where that
-    rate exceeds ``min_rate_mps`` (a weather front, air handling) that contain an interval where
-    the quiet runs alone show it: level walks can be stairs, so they only follow a drift, never
-    find one. Over the flagged spans the drift grows at that rate; 0 elsewhere.
+    :func:`baro_drift_rate` over ``window_s`` where that is known, else the
+    :func:`level_walking_rate`, else :func:`baro_drift_rate` over twice the window, else the known
+    rates interpolated linearly (a front changes slowly). Flagged are the spans where that rate
+    exceeds ``min_rate_mps`` (a weather front, air handling) that contain an interval where the
+    quiet runs alone show it: level walks can be stairs, so they only follow a drift, never find
+    one. Over the flagged spans the drift grows at that rate; 0 elsewhere.
     ``altitude - drift`` is the barometric altitude with the drift removed.
     """
-    quiet_rate = baro_drift_rate(kf_t, altitude, quiet, window_s, min_rate_mps)
+    local = baro_drift_rate(kf_t, altitude, quiet, window_s, min_rate_mps)
+    wide = baro_drift_rate(kf_t, altitude, quiet, 2.0 * window_s, min_rate_mps)
+    quiet_rate = np.where(np.isnan(local), wide, local)
     known = ~np.isnan(quiet_rate)
     seen = known & (np.abs(np.nan_to_num(quiet_rate)) > min_rate_mps)
     flags = np.zeros(len(quiet_rate), dtype=bool)
@@ -321,7 +340,7 @@ def baro_drift_correction(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndar
     mid = 0.5 * (kf_t[1:] + kf_t[:-1])
     walking = level_walking_rate(kf_t, altitude, quiet, window_s)
     interpolated = np.interp(mid, mid[known], quiet_rate[known])
-    rate = np.where(known, quiet_rate, np.where(np.isnan(walking), interpolated, walking))
+    rate = np.where(~np.isnan(local), local, np.where(~np.isnan(walking), walking, np.where(known, wide, interpolated)))
     for a, b in _events(np.abs(rate) > min_rate_mps):
         flags[a:b] = seen[a:b].any()
     return np.concatenate([[0.0], np.cumsum(np.where(flags, rate, 0.0) * np.diff(kf_t))]), flags

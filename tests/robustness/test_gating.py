@@ -184,6 +184,18 @@ def test_baro_drift_correction_takes_no_posture_change_or_stairs_for_a_front():
     assert not gating.baro_drift_correction(kf, baro + 0.14 * kf, np.zeros_like(quiet), 60.0, 0.05)[1].any()  # stairs all day: no reference
 
 
+def test_baro_drift_rate_trusts_several_short_pauses_that_agree_not_one():
+    kf, _, height, baro = _office_day(0.14)
+    t = kf[:-1]
+    on_stairs = ((t > 103.0) & (t < 118.0)) | ((t > 183.0) & (t < 198.0))
+    pauses = ((t % 15.0) < 2.0) & ~on_stairs  # a 2-s pause every 15 s, the rest walking
+    rate = gating.baro_drift_rate(kf, baro, pauses, 60.0, 0.05)
+    inside = (t > 90.0) & (t < 190.0)
+    assert np.all(np.abs(rate[inside] - 0.14) < 0.02)
+    clean = height + np.random.default_rng(2).normal(0.0, 0.04, len(kf)) - 0.4 * (kf >= 151.0)  # sits down in one pause
+    assert not gating.baro_drift_correction(kf, clean, pauses, 60.0, 0.05)[1].any()
+
+
 def test_bias_jump_test_does_not_take_a_dropout_for_a_jump():
     from mario_fg.sim.faults import Dropout
 
