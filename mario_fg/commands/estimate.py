@@ -18,7 +18,7 @@ from mario_fg.pipeline import ATTITUDES, BACKBONES, METHODS, SMOOTHERS, Estimato
 from mario_fg.sensors import SENSOR_SETS
 
 PEDESTRIAN_COUNTS = "pedestrian_"
-"""Detections that count the pedestrian model's steps and still windows, not faults."""
+"""Detections that count the pedestrian model's steps, still and quiet windows, not faults."""
 
 
 def spec_from_args(args: argparse.Namespace) -> EstimatorSpec:

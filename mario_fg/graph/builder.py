@@ -323,12 +323,11 @@ def baro_without_drift(baro: BaroStream, kf_t: np.ndarray, win: PedestrianWindow
     if not (config.baro_drift_test and win.pairs):
         return baro, np.zeros(len(kf_t)), flags
     pressure, measured = _keyframe_pressure(baro, kf_t, config.keyframe_hz)
+    altitude = factors.isa_altitude_from_pressure(pressure)
     quiet = quiet_intervals(win, len(kf_t) - 1)
     if config.bridge_gaps:
         quiet &= measured[1:] & measured[:-1]
-    drift, flags = gating.baro_drift_correction(
-        kf_t, factors.isa_altitude_from_pressure(pressure), quiet, config.baro_drift_window_s, config.baro_drift_min_rate_mps
-    )
+    drift, flags = gating.baro_drift_correction(kf_t, altitude, quiet, config.baro_drift_window_s, config.baro_drift_min_rate_mps)
     if not flags.any():
         return baro, drift, flags
     altitude = factors.isa_altitude_from_pressure(baro.pressure) - np.interp(baro.t, kf_t, drift)

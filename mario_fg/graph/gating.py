@@ -249,6 +249,29 @@ def _on_intervals(kf_t: np.ndarray, edges: np.ndarray, per_cell: np.ndarray) -> 
     return per_cell[np.clip(np.floor(mid - edges[0]).astype(int), 0, len(per_cell) - 1)]
 
 
+def _quiet_steps(altitude: np.ndarray, quiet: np.ndarray, half: int = 5, k_sigma: float = 6.0) -> np.ndarray:
+    """Boolean per keyframe interval: a step of the barometric ``altitude`` (m, at the keyframes)
+    inside the ``quiet`` intervals, where the head is still: the median of the ``half`` keyframes
+    after minus that of the ``half`` before (0.5 s each at 10 Hz) is over ``k_sigma`` robust sigmas
+    of that statistic in the quiet intervals (a door's 2-Pa step, 0.17 m, or sitting down), with
+    ``half`` intervals either side. Such steps split the quiet runs: they are not weather."""
+    n = len(altitude) - 1
+    if n < 2 * half + 1:
+        return np.zeros(max(n, 0), dtype=bool)
+    windows = np.lib.stride_tricks.sliding_window_view(altitude, half)
+    before = np.full(n, np.nan)
+    after = np.full(n, np.nan)
+    med = np.median(windows, axis=1)
+    before[half - 1 :] = med[: n - half + 1]
+    after[: n - half + 1] = med[1:]
+    jump = after - before
+    ok = quiet & ~np.isnan(jump)
+    if ok.sum() < 10:
+        return np.zeros(n, dtype=bool)
+    step = ok & (np.abs(jump) > k_sigma * robust_sigma(jump[ok]))
+    return maximum_filter1d(step.astype(np.uint8), 2 * half + 1) > 0
+
+
 def baro_drift_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, window_s: float, min_rate_mps: float) -> np.ndarray:
     """Per keyframe interval: the rate (m/s) at which the barometric ``altitude`` (m, at the
     keyframes ``kf_t``) changes while the head does not climb (the ``quiet`` intervals), over the
@@ -265,7 +288,7 @@ def baro_drift_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, w
     ones agree on.
     """
     edges = _cells(kf_t)
-    runs = [(a, b) for a, b in _events(quiet) if b - a >= 2]
+    runs = [(a, b) for a, b in _events(quiet & ~_quiet_steps(altitude, quiet)) if b - a >= 2]
     if len(kf_t) < 2 or not runs:
         return np.full(max(len(kf_t) - 1, 0), np.nan)
     centre, slope, weight, spread, rms = (np.zeros(len(runs)) for _ in range(5))

@@ -182,6 +182,9 @@ def test_baro_drift_correction_takes_no_posture_change_or_stairs_for_a_front():
     assert not gating.baro_drift_correction(kf, sit, short, 60.0, 0.05)[1].any()
     assert np.isnan(gating.baro_drift_rate(kf, sit, short, 60.0, 0.05)).all()
     assert not gating.baro_drift_correction(kf, baro + 0.14 * kf, np.zeros_like(quiet), 60.0, 0.05)[1].any()  # stairs all day: no reference
+    one_sit = (t >= 60.0) & (t < 70.0)
+    door = baro + 0.5 * (kf >= 65.0)  # a door's pressure step in the middle of the only 10-s sit: slope 0.075 m/s unsplit
+    assert not gating.baro_drift_correction(kf, door, one_sit, 60.0, 0.05)[1].any()
 
 
 def test_baro_drift_rate_trusts_several_short_pauses_that_agree_not_one():
