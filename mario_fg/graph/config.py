@@ -132,7 +132,8 @@ class GraphConfig:
       level), and the baro bias walks with ``baro_drift_corrected_sigma_m`` there. Freeing the bias
       instead (``baro_drift_sigma_m``) left the IMU alone to hold the altitude, and the front's
       apparent 0.08 m per step turned level walking into stairs with short steps (classical +all
-      22.84 m against 8.59 m clean on 9402 / 9403).
+      with a 300-Pa front 22.84 m against 8.59 m clean on 9402 / 9403; removed: 8.71 m;
+      ``results/baro_drift_check.md``: 0 of 48 fresh clean recordings flagged, 46 of 48 fronts found).
     * ``bias_jump_test`` (with the second IMU): a jump of the two IMUs' gyro or accelerometer bias
       difference lets that sensor's bias jump in that interval (sigmas ``bias_jump_gyro_sigma``
       rad/s, ``bias_jump_accel_sigma`` m/s^2); floors ``bias_jump_min_*``; not within 2 s of a
