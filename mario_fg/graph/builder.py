@@ -106,18 +106,46 @@ def widened_params(
     return p
 
 
+def midpoint_specific_force(accel: np.ndarray, gyro: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """Specific forces (N,3) of pieces of ``dt`` (N,) s turned by half their rotation, Exp(w dt / 2) f.
+
+    GTSAM's preintegration applies each piece's specific force at the rotation of the piece's
+    start (first order in w dt: on a noise-free 20-s walk 200-Hz pieces left 3.1 cm of horizontal
+    error, 100-Hz ones 6.3 cm); turned to the piece's midpoint it is second order."""
+    phi = 0.5 * gyro * dt[:, None]
+    angle = np.linalg.norm(phi, axis=1, keepdims=True)
+    s = np.where(angle > 1e-12, np.sin(angle) / np.maximum(angle, 1e-12), 1.0)
+    c = np.where(angle > 1e-12, (1.0 - np.cos(angle)) / np.maximum(angle, 1e-12) ** 2, 0.5)
+    cross = np.cross(phi, accel)
+    return accel + s * cross + c * np.cross(phi, cross)
+
+
+def merged_pieces(values: np.ndarray, dt: np.ndarray, per: int) -> tuple[np.ndarray, np.ndarray]:
+    """Consecutive groups of ``per`` pieces (values (N,C), durations (N,) s) merged into one each:
+    the duration-weighted mean value over their summed duration, so that the integral of each
+    channel over the group is kept exactly (what is lost is the rotation within a group acting on
+    the specific force: second order in the group's length)."""
+    if per <= 1 or len(dt) <= 1:
+        return values, dt
+    starts = np.arange(0, len(dt), per)
+    total = np.add.reduceat(dt, starts)
+    return np.add.reduceat(values * dt[:, None], starts, axis=0) / total[:, None], total
+
+
 def preintegrate(
     imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig, jumps: gating.BiasJumps | None = None
 ) -> Preintegrated:
     """Preintegrate ``imu`` (moved to the body origin) over each [kf_t[k], kf_t[k+1]), zero-bias linearisation.
 
-    With ``config.bridge_gaps`` intervals over a dropout get :func:`widened_params`, as do the
+    With ``config.preintegration_hz`` the sample pieces are merged to about that rate
+    (:func:`merged_pieces`). With ``config.bridge_gaps`` intervals over a dropout get :func:`widened_params`, as do the
     intervals flagged in ``jumps`` (a detected gyro or accelerometer bias jump: only that
     sensor's bias random walk is widened).
     """
     imu = imu_at_body_origin(imu)
     params = imu_params(imu, scale, config)
     gaps = gating.gap_intervals(imu.t, kf_t, config.gap_factor) if config.bridge_gaps else np.zeros(len(kf_t) - 1, dtype=bool)
+    per = max(int(round(imu.rate_hz / config.preintegration_hz)), 1) if config.preintegration_hz else 1
     none = np.zeros(len(kf_t) - 1, dtype=bool)
     gyro_jumps, accel_jumps = (none, none) if jumps is None else (jumps.gyro, jumps.accel)
     pims = []
@@ -128,9 +156,10 @@ def preintegrate(
         dt_k = float(kf_t[k + 1] - kf_t[k])
         p = widened_params(imu, scale, config, dt_k, gaps[k], gyro_jumps[k], accel_jumps[k]) if special else params
         pim = gtsam.PreintegratedCombinedMeasurements(p, zero)
-        meas, dt = interval_measurements(imu.t, samples, kf_t[k], kf_t[k + 1])
-        for m, d in zip(meas, dt):
-            pim.integrateMeasurement(m[:3], m[3:], float(d))
+        meas, dt = merged_pieces(*interval_measurements(imu.t, samples, kf_t[k], kf_t[k + 1]), per)
+        accel = midpoint_specific_force(meas[:, :3], meas[:, 3:], dt)
+        for a, w, d in zip(accel, meas[:, 3:], dt):
+            pim.integrateMeasurement(a, w, float(d))
         pims.append(pim)
     return Preintegrated(pims=pims, params=params)
 

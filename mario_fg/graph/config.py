@@ -52,6 +52,17 @@ class GraphConfig:
     ``max_iterations`` is only a safety cap: the solves run to ``rel_tol`` (a cap of 30 / 100
     stopped 5-min graphs early); one that reaches the cap warns, and ``GraphSolution.solver``
     reports the iterations used.
+    ``preintegration_hz`` (None: every sample): the IMU sample pieces of each keyframe interval
+    are merged to about this rate before preintegration (``builder.merged_pieces``: each group's
+    integral kept), a fifth of the 1-kHz calls. Each piece's specific force is turned to the piece's
+    midpoint rotation first (``builder.midpoint_specific_force``; GTSAM applies it at the piece's
+    start, a first-order error: noise-free 20-s walk, IMU-only, 1-kHz pieces 6.3 mm of horizontal
+    error, 200-Hz pieces 31 mm; turned: 0.0 / 0.2 mm). On a noise-free walk merged 200-Hz pieces
+    moved the preintegrated rotation, position and velocity of 0.1-s intervals by at most 0.025 of
+    their modelled noise sigmas. On 300-s ``mixed`` recordings (dev seeds 880005 / 880006), CPU-s
+    of the graph stage and ATE, every sample -> 200 Hz: graph-fused TLIO +all 3.58 / 3.77 -> 2.45 /
+    2.26 s, 2.380 / 3.704 -> 2.380 / 3.706 m (2.399 / 3.707 m before the midpoint turn); classical
+    +all 3.97 / 4.98 -> 3.67 / 3.41 s, 6.585 / 6.901 -> 6.612 / 6.863 m (same LM iterations).
     ``baro_bias_rw`` (m/sqrt(s)): the simulated barometer's weather walk is 0.1 Pa/sqrt(s) =
     0.008 m/sqrt(s), its random door / HVAC steps (2 Pa at 0.3 per minute) add about
     0.012 m/sqrt(s); 0.02 covers both (0.05 let the graph move the bias by tens of metres).
@@ -164,6 +175,7 @@ class GraphConfig:
     gyro_bias_walk_factor: float = 0.2
     align_imu2_clock: bool = True
     integration_sigma: float = 1e-3
+    preintegration_hz: float | None = 200.0
     initial_pose_sigma: tuple[float, float] = (1e-3, 1e-3)
     initial_velocity_sigma: float = 1e-2
     initial_accel_bias_sigma: float = 0.1

@@ -14,7 +14,7 @@ from synthetic import kinematic_recording
 from factors.mag_field import mag_field_residual
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
-from mario_fg.graph.builder import imu_params, interval_measurements
+from mario_fg.graph.builder import imu_params, interval_measurements, merged_pieces, midpoint_specific_force, preintegrate
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.smoother import solve_batch
 
@@ -76,6 +76,42 @@ def test_interval_measurements_cover_the_interval_with_midpoint_values():
     assert dt.sum() == pytest.approx(0.1) and np.all(dt > 0)
     # a linear signal integrates exactly: the sum of value * dt is its integral
     np.testing.assert_allclose(values.T @ dt, [0.2**2 - 0.1**2 + 0.1, -(0.2**2 - 0.1**2) / 2], atol=1e-12)
+
+
+def test_preintegrated_bin_means_match_every_sample():
+    imu = kinematic_recording(10.0, seed=1, noise=False).imu  # the motion itself (white noise only moves between neighbours)
+    kf = imu.t[::100]
+    full = preintegrate(imu, kf, 5.0, GraphConfig(preintegration_hz=None))
+    binned = preintegrate(imu, kf, 5.0, GraphConfig(preintegration_hz=200.0))
+    for a, b in zip(full.pims, binned.pims):
+        sigma = np.sqrt(np.diag(a.preintMeasCov()))[:9]  # rotation, position, velocity
+        diff = np.r_[gtsam.Rot3.Logmap(a.deltaRij().between(b.deltaRij())), b.deltaPij() - a.deltaPij(), b.deltaVij() - a.deltaVij()]
+        assert np.all(np.abs(diff) < 0.05 * sigma)  # a small fraction of the modelled noise (0.025 sigma at most, in position)
+        assert b.deltaTij() == pytest.approx(a.deltaTij(), abs=1e-12)
+
+
+def test_midpoint_specific_force_preintegrates_a_spinning_accelerating_body():
+    # body spinning at 3 rad/s about z while accelerating at a_W: f_B(t) = R(t)^T (a_W - g_W), exactly
+    w, T, dt = 3.0, 1.0, 0.01
+    a_W, g_W = np.array([1.0, 0.5, 0.2]), np.array([0.0, 0.0, -9.81])
+    t = np.arange(0.0, T, dt) + 0.5 * dt
+    R_T = Rotation.from_rotvec(np.outer(t, [0.0, 0.0, w])).inv()
+    f = R_T.apply(a_W - g_W)  # the exact mean over each piece differs from the midpoint value by O(dt^2)
+    gyro = np.tile([0.0, 0.0, w], (len(t), 1))
+    pim = gtsam.PreintegratedCombinedMeasurements(imu_params(kinematic_recording(1.0, seed=0, noise=False).imu, 1.0, GraphConfig()), gtsam.imuBias.ConstantBias())
+    for a, g in zip(midpoint_specific_force(f, gyro, np.full(len(t), dt)), gyro):
+        pim.integrateMeasurement(a, g, dt)
+    np.testing.assert_allclose(pim.deltaVij(), (a_W - g_W) * T, rtol=2e-4)
+    np.testing.assert_allclose(pim.deltaPij(), 0.5 * (a_W - g_W) * T**2, rtol=2e-4)
+
+
+def test_merged_pieces_keep_each_group_integral():
+    rng = np.random.default_rng(0)
+    values, dt = rng.normal(size=(23, 6)), rng.uniform(0.5e-3, 1.5e-3, 23)
+    merged, total = merged_pieces(values, dt, 5)
+    assert len(total) == 5 and total.sum() == pytest.approx(dt.sum())
+    np.testing.assert_allclose(merged[1] * total[1], (values[5:10] * dt[5:10, None]).sum(axis=0))
+    np.testing.assert_allclose(merged.T @ total, values.T @ dt)
 
 
 def test_noise_free_recording_recovered_to_centimetres_with_every_sensor_set():
