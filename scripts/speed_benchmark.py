@@ -9,7 +9,7 @@ with the benchmark protocol (``init_from_truth=True``). A 5-s warm-up run in the
 keeps imports and model loading out of the timings. Stage times are the pipeline's CPU seconds
 per stage (``Estimate.cpu_timings``, ``time.process_time``). x real time = recording seconds /
 CPU seconds (one core). A variant ``method:backbone:sensors:chained`` sets
-``GraphConfig.initial_guess``. Also recorded: the LM iterations, stop reason, QR fallback and
+``GraphConfig.initial_guess``, ``...:preintegration_hz=none`` any other field (side by side). Also recorded: the LM iterations, stop reason, QR fallback and
 initial guess, peak RSS of the worker, ATE and heading RMSE of every run (also in the plot),
 so that no speed-up hides an accuracy loss.
 """
@@ -32,15 +32,34 @@ TARGETS = {("graph-fused", 300.0): 50.0, ("classical", 1200.0): 100.0}
 """Issue 15's targets: x real time (one core) for a variant at a duration."""
 
 
-def _run(args: tuple[str, str, str, str, float, int]) -> dict:
-    method, backbone, sensors, guess, duration, seed = args
+def parse_variant(variant: str) -> tuple[str, str, str, dict]:
+    """``method:backbone:sensors[:FIELD...]`` -> (method, backbone, sensors, GraphConfig overrides):
+    a bare FIELD is ``initial_guess``, ``name=value`` any other field (``none``: None; numbers: float)."""
+    method, backbone, sensors, *extra = variant.split(":")
+    overrides: dict = {}
+    for item in extra:
+        name, eq, value = item.partition("=")
+        if not eq:
+            overrides["initial_guess"] = item
+            continue
+        try:
+            overrides[name] = None if value.lower() == "none" else float(value)
+        except ValueError:
+            overrides[name] = value
+    return method, backbone, sensors, overrides
+
+
+def _run(args: tuple[str, str, str, dict, float, int]) -> dict:
+    method, backbone, sensors, overrides, duration, seed = args
     single_thread()
     warnings.simplefilter("ignore")
+    from dataclasses import replace
+
     import mario_fg.pipeline as pipeline
-    from mario_fg.graph.config import GraphConfig
+    from mario_fg.graph.config import CLASSICAL, GraphConfig
     from mario_fg.sim import SimConfig, simulate_recording
 
-    graph = GraphConfig(initial_guess=guess) if guess else None
+    graph = replace(CLASSICAL if method == "classical" else GraphConfig(), **overrides) if overrides else None
     spec = pipeline.EstimatorSpec(method=method, sensors=sensors, backbone=backbone, init_from_truth=True, graph=graph)
     warm = simulate_recording(SimConfig(duration=5.0, seed=seed + 1000))
     pipeline.estimate(warm, spec)
@@ -55,6 +74,7 @@ def _run(args: tuple[str, str, str, str, float, int]) -> dict:
         "backbone": backbone,
         "sensors": sensors,
         "initial_guess": solver.get("initial_guess"),
+        "graph_overrides": {k: v for k, v in overrides.items() if k != "initial_guess"},
         "duration_s": rec.duration,
         "seed": seed,
         "cpu_s": cpu,
@@ -77,12 +97,14 @@ def _plot(runs: list[dict], path: Path) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     def key(r: dict) -> tuple:
-        return r["method"], r["backbone"], r["sensors"], r.get("initial_guess") or ""
+        extra = ", ".join(f"{k}={v}" for k, v in sorted((r.get("graph_overrides") or {}).items()))
+        return r["method"], r["backbone"], r["sensors"], r.get("initial_guess") or "", extra
 
     for variant in sorted({key(r) for r in runs}):
         rs = sorted((r for r in runs if key(r) == variant), key=lambda r: r["duration_s"])
         d = [r["duration_s"] for r in rs]
-        guess = f" ({variant[3]})" if variant[0] != "classical" and variant[3] else ""
+        notes = [x for x in (variant[3] if variant[0] != "classical" else "", variant[4]) if x]
+        guess = f" ({'; '.join(notes)})" if notes else ""
         label = f"{variant[0]} {variant[1] if variant[0] != 'classical' else ''} +{variant[2]}{guess}".replace("  ", " ")
         axes[0].plot(d, [r["cpu_s"] for r in rs], "o-", label=label)
         axes[1].plot(d, [r["x_real_time"] for r in rs], "o-", label=label)
@@ -102,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--durations", type=float, nargs="+", default=[60.0, 300.0])
     ap.add_argument("--seed", type=int, default=101)
-    ap.add_argument("--variants", nargs="+", default=["graph-fused:tlio:all", "classical:tlio:all"], help="method:backbone:sensors[:initial_guess] (GraphConfig.initial_guess; default the config's)")
+    ap.add_argument("--variants", nargs="+", default=["graph-fused:tlio:all", "classical:tlio:all"], help="method:backbone:sensors[:initial_guess][:FIELD=VALUE...] (GraphConfig overrides, e.g. preintegration_hz=none; default the method's config)")
     ap.add_argument("--out", type=Path, default=Path("results/speed_benchmark.json"))
     ap.add_argument("--plot", type=Path, default=Path("results/figures/speed_growth.png"))
     a = ap.parse_args(argv)
@@ -118,10 +140,10 @@ def main(argv: list[str] | None = None) -> int:
         write_text_atomic(a.out, json.dumps(payload, indent=2) + "\n")
 
     for variant in a.variants:
-        method, backbone, sensors, *guess = variant.split(":")
+        method, backbone, sensors, overrides = parse_variant(variant)
         for duration in a.durations:
             with ctx.Pool(1) as pool:
-                run = pool.map(_run, [(method, backbone, sensors, guess[0] if guess else "", duration, a.seed)])[0]
+                run = pool.map(_run, [(method, backbone, sensors, overrides, duration, a.seed)])[0]
             target = TARGETS.get((method, duration))
             run["target_x"] = target
             run["target_met"] = None if target is None else run["x_real_time"] >= target

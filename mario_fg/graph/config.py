@@ -62,7 +62,11 @@ class GraphConfig:
     their modelled noise sigmas. On 300-s ``mixed`` recordings (dev seeds 880005 / 880006), CPU-s
     of the graph stage and ATE, every sample -> 200 Hz: graph-fused TLIO +all 3.58 / 3.77 -> 2.45 /
     2.26 s, 2.380 / 3.704 -> 2.380 / 3.706 m (2.399 / 3.707 m before the midpoint turn); classical
-    +all 3.97 / 4.98 -> 3.67 / 3.41 s, 6.585 / 6.901 -> 6.612 / 6.863 m (same LM iterations).
+    +all 3.97 / 4.98 -> 3.67 / 3.41 s, 6.585 / 6.901 -> 6.612 / 6.863 m (same LM iterations). On
+    the speed benchmark's recording (seed 101, ``walk``, 300 s; ``scripts/speed_benchmark.py`` with
+    a ``preintegration_hz=none`` variant side by side) graph-fused went 25.5x -> 30.1x real time at
+    ATE 8.07 m both, classical 10.88 -> 11.24 m at more CPU (61.9 -> 71.9 s; its solve, not the
+    build, dominates), so ``CLASSICAL`` keeps every sample.
     ``baro_bias_rw`` (m/sqrt(s)): the simulated barometer's weather walk is 0.1 Pa/sqrt(s) =
     0.008 m/sqrt(s), its random door / HVAC steps (2 Pa at 0.3 per minute) add about
     0.012 m/sqrt(s); 0.02 covers both (0.05 let the graph move the bias by tens of metres).
@@ -273,5 +277,5 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0)
-"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped."""
+CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0, preintegration_hz=None)
+"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped, every IMU sample preintegrated."""
