@@ -113,7 +113,7 @@ def predict_gait(st: Streams, model_name: str = "posenet") -> GaitPrediction:
     outs: dict[str, np.ndarray] = {}
     for b in range(0, len(starts), BATCH):
         chunk = starts[b : b + BATCH]
-        x = torch.from_numpy(np.stack([window(st, "posenet", s, length, targets=False)[0]["pose"] for s in chunk]))
+        x = torch.from_numpy(window(st, "posenet", np.asarray(chunk), length, targets=False)[0]["pose"])
         pred = model({"pose": x})
         pred = {k: (torch.sigmoid(v) if k == "contact" else v).numpy() for k, v in pred.items() if k != "rot6d"}
         for k, v in pred.items():

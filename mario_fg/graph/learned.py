@@ -149,8 +149,8 @@ def predict_windows(model: torch.nn.Module, st: Streams, arch: str, sensors: str
     keys = SENSOR_SETS[sensors]
     outs: dict[str, list[np.ndarray]] = {}
     for b in range(0, len(starts), BATCH):
-        xs = [window(st, arch, s, WINDOW[arch], remove_gravity, targets=False)[0] for s in starts[b : b + BATCH]]
-        out = model({k: torch.from_numpy(np.stack([x[k] for x in xs])) for k in keys})
+        x = window(st, arch, np.asarray(starts[b : b + BATCH]), WINDOW[arch], remove_gravity, targets=False)[0]
+        out = model({k: torch.from_numpy(x[k]) for k in keys})
         for name in ("mean", "logstd", "yaw"):
             if name in out:
                 outs.setdefault(name, []).append(out[name].numpy())

@@ -253,7 +253,7 @@ def gait_targets(st: Streams, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def window(
     st: Streams,
     arch: str,
-    start: int,
+    start: int | np.ndarray,
     length: int,
     remove_gravity: bool = True,
     rng: np.random.Generator | None = None,
@@ -265,9 +265,13 @@ def window(
     With ``rng`` and ``aug`` the window is augmented (training). Targets: (3,) for tlio/eqnio/ronin,
     (L // 9 + 1, 3) for airio, {"pos": (L,9,3), "rot6d": (L,9,6), "foot_vel": (L,2,3), "contact": (L,2)}
     for posenet (:func:`pose_targets`, :func:`gait_targets`); with ``targets=False`` (inference)
-    the target is None and the truth fields of ``st`` are not read.
+    the target is None and the truth fields of ``st`` are not read. ``start`` may be an array of
+    B starts (inference: ``targets=False``, no augmentation): inputs {stream: (B, C, L)} in one pass.
     """
-    idx = np.arange(start, start + length)
+    start = np.asarray(start)
+    if start.ndim and (targets or aug is not None):
+        raise ValueError("windows of several starts are for inference: targets=False, no augmentation")
+    idx = start[..., None] + np.arange(length)
     R = st.R[idx]
     bg = np.zeros((2, 3))
     ba = np.zeros((2, 3))
@@ -282,10 +286,10 @@ def window(
     g1, a1 = st.gyro[idx] + bg[0], st.accel[idx] + ba[0]
     g2, a2 = st.gyro2[idx] + bg[1], st.accel2[idx] + ba[1]
     out: dict[str, np.ndarray] = {}
-    up_B = R[:, 2, :]
-    out["pose"] = np.concatenate([g1, a1, up_B], axis=1).T
-    out["baro"] = st.baro_vz[idx][None]
-    g_B = np.einsum("lji,j->li", R, GRAVITY_W)
+    up_B = R[..., 2, :]
+    out["pose"] = _channels(g1, a1, up_B)
+    out["baro"] = st.baro_vz[idx][..., None, :]
+    g_B = np.einsum("...ji,j->...i", R, GRAVITY_W)
     if arch == "posenet":
         if not targets:
             return {"pose": out["pose"].astype(np.float32)}, None
@@ -294,26 +298,30 @@ def window(
         target = {"pos": pos, "rot6d": rot6d, "foot_vel": foot_vel, "contact": contact}
         return {"pose": out["pose"].astype(np.float32)}, {k: v.astype(np.float32) for k, v in target.items()}
     ref = {"tlio": start - 1, "eqnio": start - 1, "ronin": start + length - 1, "airio": start}[arch]
-    if ref < 0:
+    if np.any(ref < 0):
         raise ValueError(f"{arch} windows need a sample before the window: start must be >= 1")
-    dpsi = -(st.mag_heading[idx] - st.mag_heading[ref])
-    out["mag"] = np.stack([np.sin(dpsi), np.cos(dpsi)])
+    dpsi = -(st.mag_heading[idx] - st.mag_heading[ref][..., None])
+    out["mag"] = np.stack([np.sin(dpsi), np.cos(dpsi)], axis=-2)
     if remove_gravity:
         a1, a2 = a1 + g_B, a2 + g_B
     if arch == "airio":
-        att = Rotation.from_matrix(rot_z(yaw) @ R).as_rotvec()
-        out["imu"] = np.concatenate([g1, a1, att], axis=1).T
-        out["imu2"] = np.concatenate([g2, a2], axis=1).T
+        att = Rotation.from_matrix((rot_z(yaw) @ R).reshape(-1, 3, 3)).as_rotvec().reshape(R.shape[:-1])
+        out["imu"] = _channels(g1, a1, att)
+        out["imu2"] = _channels(g2, a2)
         sub = idx[::AIRIO_STEP]
         target = np.einsum("lji,lj->li", st.R_gt[sub], st.v[sub]) if targets else None
     else:
-        M = rot_z(yaw) @ rot_z(heading(st.R[ref])).T @ R
-        out["imu"] = np.concatenate([np.einsum("lij,lj->li", M, g1), np.einsum("lij,lj->li", M, a1)], axis=1).T
-        if arch == "eqnio":
-            out["imu"] = np.concatenate([out["imu"], M[:, :, 2].T])
-        out["imu2"] = np.concatenate([np.einsum("lij,lj->li", M, g2), np.einsum("lij,lj->li", M, a2)], axis=1).T
+        M = rot_z(yaw) @ np.swapaxes(rot_z(heading(st.R[ref])), -1, -2)[..., None, :, :] @ R
+        turn = lambda x: np.einsum("...ij,...j->...i", M, x)  # noqa: E731
+        out["imu"] = _channels(turn(g1), turn(a1), *((M[..., :, 2],) if arch == "eqnio" else ()))
+        out["imu2"] = _channels(turn(g2), turn(a2))
         target = None
         if targets:
             H = rot_z(yaw) @ rot_z(heading(st.R_gt[ref])).T
             target = H @ (st.p[start + length - 1] - st.p[ref]) if arch in ("tlio", "eqnio") else H @ st.v[ref]
     return {k: v.astype(np.float32) for k, v in out.items()}, None if target is None else target.astype(np.float32)
+
+
+def _channels(*xs: np.ndarray) -> np.ndarray:
+    """Per-sample vectors (..., L, c_i) side by side as channels (..., sum c_i, L)."""
+    return np.swapaxes(np.concatenate(xs, axis=-1), -1, -2)

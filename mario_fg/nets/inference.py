@@ -39,9 +39,8 @@ def run_windows(model: torch.nn.Module, st: Streams, arch: str, sensors: str, st
     keys = SENSOR_SETS[sensors]
     outs = []
     for i in range(0, len(starts), BATCH):
-        xs = [window(st, arch, s, length, remove_gravity, targets=False)[0] for s in starts[i : i + BATCH]]
-        batch = {k: torch.from_numpy(np.stack([x[k] for x in xs])) for k in keys}
-        outs.append(model(batch)["mean"].numpy())
+        x = window(st, arch, np.asarray(starts[i : i + BATCH]), length, remove_gravity, targets=False)[0]
+        outs.append(model({k: torch.from_numpy(x[k]) for k in keys})["mean"].numpy())
     return np.concatenate(outs)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mario_fg.geometry import heading, rot_z
 from mario_fg.nets.features import Augment, window
@@ -93,3 +94,18 @@ def test_inference_windows_have_the_training_inputs_and_no_target(tiny_streams) 
         assert x_blind.keys() == x_train.keys()
         for key in x_train:
             np.testing.assert_array_equal(x_blind[key], x_train[key])
+
+
+def test_windows_of_several_starts_are_the_single_windows_stacked(tiny_streams) -> None:
+    st = tiny_streams[0]
+    starts = np.array([1, 7, 60, len(st) - 200])
+    for arch in ("tlio", "eqnio", "ronin", "airio", "posenet"):
+        batch, target = window(st, arch, starts, 200, targets=False)
+        assert target is None
+        for i, s in enumerate(starts):
+            single = window(st, arch, int(s), 200, targets=False)[0]
+            for key in single:
+                assert batch[key].shape == (len(starts),) + single[key].shape
+                np.testing.assert_allclose(batch[key][i], single[key], atol=1e-6)
+    with pytest.raises(ValueError, match="inference"):
+        window(st, "tlio", starts, 200)
