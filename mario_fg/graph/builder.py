@@ -148,18 +148,23 @@ def preintegrate(
     per = max(int(round(imu.rate_hz / config.preintegration_hz)), 1) if config.preintegration_hz else 1
     none = np.zeros(len(kf_t) - 1, dtype=bool)
     gyro_jumps, accel_jumps = (none, none) if jumps is None else (jumps.gyro, jumps.accel)
-    pims = []
     zero = gtsam.imuBias.ConstantBias()
     samples = np.hstack([imu.accel, imu.gyro])
-    for k in range(len(kf_t) - 1):
+    pieces = [merged_pieces(*interval_measurements(imu.t, samples, kf_t[k], kf_t[k + 1]), per) for k in range(len(kf_t) - 1)]
+    if not pieces:
+        return Preintegrated(pims=[], params=params)
+    meas = np.concatenate([m for m, _ in pieces])
+    dt = np.concatenate([d for _, d in pieces])
+    accel = midpoint_specific_force(meas[:, :3], meas[:, 3:], dt)
+    ends = np.cumsum([len(d) for _, d in pieces])
+    pims = []
+    for k, (a, b) in enumerate(zip(np.r_[0, ends[:-1]], ends)):
         special = gaps[k] or gyro_jumps[k] or accel_jumps[k]
         dt_k = float(kf_t[k + 1] - kf_t[k])
         p = widened_params(imu, scale, config, dt_k, gaps[k], gyro_jumps[k], accel_jumps[k]) if special else params
         pim = gtsam.PreintegratedCombinedMeasurements(p, zero)
-        meas, dt = merged_pieces(*interval_measurements(imu.t, samples, kf_t[k], kf_t[k + 1]), per)
-        accel = midpoint_specific_force(meas[:, :3], meas[:, 3:], dt)
-        for a, w, d in zip(accel, meas[:, 3:], dt):
-            pim.integrateMeasurement(a, w, float(d))
+        for f, w, d in zip(accel[a:b], meas[a:b, 3:], dt[a:b]):
+            pim.integrateMeasurement(f, w, float(d))
         pims.append(pim)
     return Preintegrated(pims=pims, params=params)
 
