@@ -67,20 +67,30 @@ def imu_params(imu: ImuStream, scale: float, config: GraphConfig) -> gtsam.Prein
     return p
 
 
-def interval_measurements(t: np.ndarray, x: np.ndarray, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
-    """Piecewise-constant measurements and durations covering [t_a, t_b).
+def interval_pieces(t: np.ndarray, x: np.ndarray, kf_t: np.ndarray, per: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Piecewise-constant measurements covering every keyframe interval [kf_t[k], kf_t[k+1]).
 
-    The interval is cut at every sample time; each piece gets the linear interpolation of
-    ``x`` at its midpoint (for whole sample intervals: the mean of the two end samples), a
-    second-order rule that removes the O(dt) bias of holding the first sample.
+    The intervals are cut at every sample time ``t``; each piece gets the linear interpolation of
+    ``x`` (N,C) at its midpoint (for whole sample intervals: the mean of the two end samples), a
+    second-order rule that removes the O(dt) bias of holding the first sample. With ``per`` > 1
+    each interval's consecutive pieces are merged in groups of ``per``: the duration-weighted mean
+    value over their summed duration, so each group's integral is kept exactly (lost is only the
+    rotation within a group acting on the specific force, second order in its length).
+    Returns the pieces' values (P,C), durations (P,) s and the end index of each interval's pieces (K-1,).
     """
-    lo, hi = np.searchsorted(t, t_a, side="right"), np.searchsorted(t, t_b, side="left")
-    cuts = np.concatenate([[t_a], t[lo:hi], [t_b]])
-    first, last = max(lo - 1, 0), min(hi + 1, len(t))
-    t, x = t[first:last], x[first:last]
+    inside = t[(t > kf_t[0]) & (t < kf_t[-1])]
+    cuts = np.unique(np.concatenate([kf_t, inside]))
     mid = 0.5 * (cuts[:-1] + cuts[1:])
-    values = np.column_stack([np.interp(mid, t, x[:, k]) for k in range(x.shape[1])])
-    return values, np.diff(cuts)
+    values = np.column_stack([np.interp(mid, t, x[:, c]) for c in range(x.shape[1])])
+    dt = np.diff(cuts)
+    interval = np.searchsorted(kf_t, mid, side="right") - 1
+    if per > 1:  # the duration-weighted mean of each group keeps its integral exactly
+        rank = (np.arange(len(mid)) - np.searchsorted(interval, interval, side="left")) // per
+        starts = np.flatnonzero(np.r_[True, (np.diff(interval) != 0) | (np.diff(rank) != 0)])
+        total = np.add.reduceat(dt, starts)
+        values = np.add.reduceat(values * dt[:, None], starts, axis=0) / total[:, None]
+        dt, interval = total, interval[starts]
+    return values, dt, np.searchsorted(interval, np.arange(len(kf_t) - 1), side="right")
 
 
 @dataclass
@@ -120,25 +130,13 @@ def midpoint_specific_force(accel: np.ndarray, gyro: np.ndarray, dt: np.ndarray)
     return accel + s * cross + c * np.cross(phi, cross)
 
 
-def merged_pieces(values: np.ndarray, dt: np.ndarray, per: int) -> tuple[np.ndarray, np.ndarray]:
-    """Consecutive groups of ``per`` pieces (values (N,C), durations (N,) s) merged into one each:
-    the duration-weighted mean value over their summed duration, so that the integral of each
-    channel over the group is kept exactly (what is lost is the rotation within a group acting on
-    the specific force: second order in the group's length)."""
-    if per <= 1 or len(dt) <= 1:
-        return values, dt
-    starts = np.arange(0, len(dt), per)
-    total = np.add.reduceat(dt, starts)
-    return np.add.reduceat(values * dt[:, None], starts, axis=0) / total[:, None], total
-
-
 def preintegrate(
     imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig, jumps: gating.BiasJumps | None = None
 ) -> Preintegrated:
     """Preintegrate ``imu`` (moved to the body origin) over each [kf_t[k], kf_t[k+1]), zero-bias linearisation.
 
     With ``config.preintegration_hz`` the sample pieces are merged to about that rate
-    (:func:`merged_pieces`). With ``config.bridge_gaps`` intervals over a dropout get :func:`widened_params`, as do the
+    (:func:`interval_pieces`). With ``config.bridge_gaps`` intervals over a dropout get :func:`widened_params`, as do the
     intervals flagged in ``jumps`` (a detected gyro or accelerometer bias jump: only that
     sensor's bias random walk is widened).
     """
@@ -150,13 +148,10 @@ def preintegrate(
     gyro_jumps, accel_jumps = (none, none) if jumps is None else (jumps.gyro, jumps.accel)
     zero = gtsam.imuBias.ConstantBias()
     samples = np.hstack([imu.accel, imu.gyro])
-    pieces = [merged_pieces(*interval_measurements(imu.t, samples, kf_t[k], kf_t[k + 1]), per) for k in range(len(kf_t) - 1)]
-    if not pieces:
+    if len(kf_t) < 2:
         return Preintegrated(pims=[], params=params)
-    meas = np.concatenate([m for m, _ in pieces])
-    dt = np.concatenate([d for _, d in pieces])
+    meas, dt, ends = interval_pieces(imu.t, samples, kf_t, per)
     accel = midpoint_specific_force(meas[:, :3], meas[:, 3:], dt)
-    ends = np.cumsum([len(d) for _, d in pieces])
     pims = []
     for k, (a, b) in enumerate(zip(np.r_[0, ends[:-1]], ends)):
         special = gaps[k] or gyro_jumps[k] or accel_jumps[k]

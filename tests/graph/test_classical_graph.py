@@ -14,7 +14,7 @@ from synthetic import kinematic_recording
 from factors.mag_field import mag_field_residual
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
-from mario_fg.graph.builder import imu_params, interval_measurements, merged_pieces, midpoint_specific_force, preintegrate
+from mario_fg.graph.builder import imu_params, interval_pieces, midpoint_specific_force, preintegrate
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.smoother import solve_batch
 
@@ -69,13 +69,22 @@ def test_mag_field_jacobians_match_numerical():
         assert H_psi[0, 0] == -1.0
 
 
-def test_interval_measurements_cover_the_interval_with_midpoint_values():
+def test_interval_pieces_cover_each_interval_with_midpoint_values():
     t = np.arange(0.0, 1.0, 0.0125) + 0.003
     x = np.column_stack([2.0 * t + 1.0, -t])
-    values, dt = interval_measurements(t, x, 0.1, 0.2)
-    assert dt.sum() == pytest.approx(0.1) and np.all(dt > 0)
-    # a linear signal integrates exactly: the sum of value * dt is its integral
-    np.testing.assert_allclose(values.T @ dt, [0.2**2 - 0.1**2 + 0.1, -(0.2**2 - 0.1**2) / 2], atol=1e-12)
+    kf = np.array([0.1, 0.2, 0.2375, 0.5])
+    values, dt, ends = interval_pieces(t, x, kf)
+    lo = np.r_[0, ends[:-1]]
+    for k, (a, b) in enumerate(zip(lo, ends)):
+        t_a, t_b = kf[k], kf[k + 1]
+        assert dt[a:b].sum() == pytest.approx(t_b - t_a) and np.all(dt[a:b] > 0)
+        # a linear signal integrates exactly: the sum of value * dt is its integral
+        np.testing.assert_allclose(values[a:b].T @ dt[a:b], [t_b**2 - t_a**2 + (t_b - t_a), -(t_b**2 - t_a**2) / 2], atol=1e-12)
+    merged, total, merged_ends = interval_pieces(t, x, kf, 5)
+    assert len(total) < len(dt) and np.all(np.diff(np.r_[0, merged_ends]) >= 1)
+    for (a, b), (c, d) in zip(zip(lo, ends), zip(np.r_[0, merged_ends[:-1]], merged_ends)):
+        assert b - a <= 5 * (d - c) < b - a + 5  # groups of five pieces within each interval
+        np.testing.assert_allclose(merged[c:d].T @ total[c:d], values[a:b].T @ dt[a:b], atol=1e-12)
 
 
 def test_preintegrated_bin_means_match_every_sample():
@@ -103,15 +112,6 @@ def test_midpoint_specific_force_preintegrates_a_spinning_accelerating_body():
         pim.integrateMeasurement(a, g, dt)
     np.testing.assert_allclose(pim.deltaVij(), (a_W - g_W) * T, rtol=2e-4)
     np.testing.assert_allclose(pim.deltaPij(), 0.5 * (a_W - g_W) * T**2, rtol=2e-4)
-
-
-def test_merged_pieces_keep_each_group_integral():
-    rng = np.random.default_rng(0)
-    values, dt = rng.normal(size=(23, 6)), rng.uniform(0.5e-3, 1.5e-3, 23)
-    merged, total = merged_pieces(values, dt, 5)
-    assert len(total) == 5 and total.sum() == pytest.approx(dt.sum())
-    np.testing.assert_allclose(merged[1] * total[1], (values[5:10] * dt[5:10, None]).sum(axis=0))
-    np.testing.assert_allclose(merged.T @ total, values.T @ dt)
 
 
 def test_noise_free_recording_recovered_to_centimetres_with_every_sensor_set():
