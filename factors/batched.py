@@ -210,10 +210,13 @@ class FactorBatches:
     ) -> int:
         """``factors.mag_field.mag_field_heading_factor`` (raw field uT, rad), added to ``graph``; returns its index."""
         meas, consts = np.array(m_S, float).reshape(3), np.array(R_B_S, float).reshape(3, 3)
-        remake = partial(mag_field_heading_factor, pose_key, psi0_key, hard_iron_key, meas, consts, robust=robust, robust_k=robust_k)
-        factor = remake(sigma)
+
+        def remake(s: float) -> gtsam.NonlinearFactor:  # one shared model per sigma: thousands of samples, few sigmas
+            return mag_field_heading_factor(pose_key, psi0_key, hard_iron_key, meas, consts, self._shared_noise(s, robust, robust_k)[0])
+
         keys = (pose_key, psi0_key, hard_iron_key)
-        return self._record("mag_field_heading", graph, factor, keys, meas, consts, robust, robust_k, remake=remake)
+        sqrt_info = self._shared_noise(sigma, robust, robust_k)[1]
+        return self._record("mag_field_heading", graph, remake(sigma), keys, meas, consts, robust, robust_k, sqrt_info, remake=remake)
 
     def mag_heading(self, graph, key: int, m_B, sigma: float, robust: RobustKernel = None, robust_k=None) -> int:
         """``factors.orientation.mag_heading_factor`` on a Rot3 (rad), noise ``sigma`` and kernel; returns its index."""

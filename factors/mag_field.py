@@ -86,14 +86,15 @@ def mag_field_heading_factor(
     hard_iron_key: int,
     m_S: np.ndarray,
     R_B_S: np.ndarray,
-    sigma: float,
+    sigma: float | gtsam.noiseModel.Base,
     robust: RobustKernel = None,
     robust_k: float | None = None,
 ) -> gtsam.NonlinearFactor:
-    """CustomFactor on (X_W_B, psi0, hard iron) from a raw sensor-frame sample ``m_S`` (uT); sigma in rad."""
+    """CustomFactor on (X_W_B, psi0, hard iron) from a raw sensor-frame sample ``m_S`` (uT); sigma in
+    rad, or a 1-D noise model to share between factors (``robust`` then ignored)."""
     m = np.asarray(m_S, dtype=np.float64).reshape(3)
     if not np.all(np.isfinite(m)) or np.linalg.norm(m) == 0.0:
         raise ValueError("magnetometer vector must be non-zero and finite")
-    model = robustify(sigmas_noise(sigma, 1), robust, robust_k)
+    model = sigma if isinstance(sigma, gtsam.noiseModel.Base) else robustify(sigmas_noise(sigma, 1), robust, robust_k)
     keys = (pose_key, psi0_key, hard_iron_key)
     return gtsam.CustomFactor(model, list(keys), partial(_error, keys, m, np.asarray(R_B_S, dtype=np.float64).copy()))
