@@ -147,18 +147,27 @@ def chained_values(
     rate = heading_drift_rate(attitude[: n_prefix + 1], solved_R, cg.kf_t[: n_prefix + 1])
     tau = cg.kf_t - cg.kf_t[0]
     turned = Rotation.from_rotvec(-rate * tau[:, None] * np.array([0.0, 0.0, 1.0])).as_matrix() @ attitude
-    return _chained(rec, cg, start, config, turned, bias)
+    return _chained(rec, cg, start, config, turned, bias, values)
 
 
 def _chained(
-    rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray, gyro_bias: np.ndarray
+    rec: Recording,
+    cg: ClassicalGraph,
+    start: NavState,
+    config: GraphConfig,
+    attitude: np.ndarray,
+    gyro_bias: np.ndarray,
+    previous: gtsam.Values | None = None,
 ) -> gtsam.Values:
-    """The chained guess at keyframe attitudes ``attitude`` with every B_k at gyro bias ``gyro_bias`` (rad/s)."""
+    """The chained guess at keyframe attitudes ``attitude`` with every B_k at gyro bias ``gyro_bias`` (rad/s).
+
+    ``previous``: an earlier chained guess of the same graph, whose second-IMU and baro biases are
+    kept (a copy; inserting a bias or a double into ``gtsam.Values`` from Python costs ~30 us)."""
     vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
     p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
     weight_mag_by_place(cg, p, config)
     R = Rotation.from_matrix(attitude).as_matrix()
-    values = initial_values(rec, cg, start)
+    values = initial_values(rec, cg, start) if previous is None else gtsam.Values(previous)
     fit = mag_globals(cg, R, rec.mag.T_B_S[:3, :3], config.hard_iron_sigma_ut) if cg.has_mag else None
     if fit is not None:
         values.update(PSI0_KEY, fit[0])
@@ -166,17 +175,20 @@ def _chained(
     bias = gtsam.imuBias.ConstantBias(np.zeros(3), np.asarray(gyro_bias, dtype=float))
     zero = gtsam.imuBias.ConstantBias()
     for k in range(len(cg.kf_t)):
-        if k:
-            values.insert(B(k), bias)
-            if cg.imu2 is not None:
-                values.insert(C(k), zero)
-            if cg.has_baro:
-                values.insert(baro_bias_key(k), values.atDouble(baro_bias_key(0)))
-            values.insert(X(k), gtsam.Pose3(gtsam.Rot3(R[k]), p[k]))
-            values.insert(V(k), v[k])
-        else:
-            values.update(X(0), gtsam.Pose3(gtsam.Rot3(R[0]), p[0]))
-            values.update(V(0), v[0])
+        pose = gtsam.Pose3(gtsam.Rot3(R[k]), p[k])
+        if k == 0 or previous is not None:
+            values.update(X(k), pose)
+            values.update(V(k), v[k])
+            if k:
+                values.update(B(k), bias)
+            continue
+        values.insert(B(k), bias)
+        if cg.imu2 is not None:
+            values.insert(C(k), zero)
+        if cg.has_baro:
+            values.insert(baro_bias_key(k), values.atDouble(baro_bias_key(0)))
+        values.insert(X(k), pose)
+        values.insert(V(k), v[k])
     return values
 
 
