@@ -8,8 +8,8 @@ Each (variant, duration) runs in a fresh process (spawn) on a freshly simulated 
 with the benchmark protocol (``init_from_truth=True``). A 5-s warm-up run in the same process
 keeps imports and model loading out of the timings. Stage times are the pipeline's CPU seconds
 per stage (``Estimate.cpu_timings``, ``time.process_time``), the least of ``--repeats`` runs of
-the same estimate (on the project's shared 2-core host single runs of the same code varied by
-20-50 %; others' load only adds time). x real time = recording seconds / CPU seconds (one core). A variant ``method:backbone:sensors:chained`` sets
+the same estimate, the variants interleaved (on the project's shared 2-core host single runs of
+the same code varied by 20-50 % with the host's load, which only adds time). x real time = recording seconds / CPU seconds (one core). A variant ``method:backbone:sensors:chained`` sets
 ``GraphConfig.initial_guess``, ``...:preintegration_hz=none`` any other field (side by side). Also recorded: the LM iterations, stop reason, QR fallback and
 initial guess, peak RSS of the worker, ATE and heading RMSE of every run (also in the plot),
 so that no speed-up hides an accuracy loss.
@@ -50,8 +50,8 @@ def parse_variant(variant: str) -> tuple[str, str, str, dict]:
     return method, backbone, sensors, overrides
 
 
-def _run(args: tuple[str, str, str, dict, float, int, int]) -> dict:
-    method, backbone, sensors, overrides, duration, seed, repeats = args
+def _run(args: tuple[str, str, str, dict, float, int]) -> dict:
+    method, backbone, sensors, overrides, duration, seed = args
     single_thread()
     warnings.simplefilter("ignore")
     from dataclasses import replace
@@ -65,14 +65,9 @@ def _run(args: tuple[str, str, str, dict, float, int, int]) -> dict:
     warm = simulate_recording(SimConfig(duration=5.0, seed=seed + 1000))
     pipeline.estimate(warm, spec)
     rec = simulate_recording(SimConfig(duration=duration, seed=seed))
-    totals, stages = [], []
-    for _ in range(repeats):  # the least of the repeats: the host's other load only ever adds time
-        c0 = time.process_time()
-        est = pipeline.estimate(rec, spec)
-        totals.append(time.process_time() - c0)
-        stages.append(est.cpu_timings)
-    cpu = min(totals)
-    stage_min = {k: min(s[k] for s in stages) for k in stages[0]}
+    c0 = time.process_time()
+    est = pipeline.estimate(rec, spec)
+    cpu = time.process_time() - c0
     metrics = score(est.trajectory, rec)
     solver = getattr(est.solution, "solver", None) or {}
     return {
@@ -84,10 +79,7 @@ def _run(args: tuple[str, str, str, dict, float, int, int]) -> dict:
         "duration_s": rec.duration,
         "seed": seed,
         "cpu_s": cpu,
-        "cpu_s_repeats": totals,
-        "x_real_time": rec.duration / cpu,
-        "stages_cpu_s": stage_min,
-        "stages_x_real_time": {k: (rec.duration / v if v > 0 else None) for k, v in stage_min.items()},
+        "stages_cpu_s": est.cpu_timings,
         "solver": solver,
         "peak_rss_mb": peak_rss_mb(),
         "ate_m": metrics["ate"],
@@ -131,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--durations", type=float, nargs="+", default=[60.0, 300.0])
     ap.add_argument("--seed", type=int, default=101)
-    ap.add_argument("--repeats", type=int, default=3, help="runs of each estimate; the least CPU time (and per stage) is reported")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of each estimate, the variants interleaved; the least CPU time (and per stage) is reported")
     ap.add_argument("--variants", nargs="+", default=["graph-fused:tlio:all", "classical:tlio:all"], help="method:backbone:sensors[:initial_guess][:FIELD=VALUE...] (GraphConfig overrides, e.g. preintegration_hz=none; default the method's config)")
     ap.add_argument("--out", type=Path, default=Path("results/speed_benchmark.json"))
     ap.add_argument("--plot", type=Path, default=Path("results/figures/speed_growth.png"))
@@ -147,23 +139,38 @@ def main(argv: list[str] | None = None) -> int:
         }
         write_text_atomic(a.out, json.dumps(payload, indent=2) + "\n")
 
-    for variant in a.variants:
-        method, backbone, sensors, overrides = parse_variant(variant)
-        for duration in a.durations:
-            with ctx.Pool(1) as pool:
-                run = pool.map(_run, [(method, backbone, sensors, overrides, duration, a.seed, a.repeats)])[0]
-            target = TARGETS.get((method, duration))
+    for duration in a.durations:
+        tries: dict[str, list[dict]] = {v: [] for v in a.variants}
+        for _ in range(a.repeats):  # variants interleaved, so that the host's load drifts over all of them alike
+            for variant in a.variants:
+                method, backbone, sensors, overrides = parse_variant(variant)
+                with ctx.Pool(1) as pool:
+                    tries[variant].append(pool.map(_run, [(method, backbone, sensors, overrides, duration, a.seed)])[0])
+        for variant, rs in tries.items():
+            run = least(rs)
+            target = TARGETS.get((run["method"], duration))
             run["target_x"] = target
             run["target_met"] = None if target is None else run["x_real_time"] >= target
             runs.append(run)
             print(
-                f"{variant} {duration:g} s: {run['x_real_time']:.1f}x real time ({run['cpu_s']:.1f} CPU-s), "
-                f"ATE {run['ate_m']:.2f} m, solver {run['solver']}",
+                f"{variant} {duration:g} s: {run['x_real_time']:.1f}x real time ({run['cpu_s']:.1f} CPU-s, least of "
+                f"{', '.join(f'{c:.1f}' for c in run['cpu_s_repeats'])}), ATE {run['ate_m']:.2f} m, solver {run['solver']}",
                 flush=True,
             )
-            write()
+        write()
     _plot(runs, a.plot)
     return 0
+
+
+def least(rs: list[dict]) -> dict:
+    """One record of repeated runs of an estimate: the fastest run, with every run's CPU seconds
+    (``cpu_s_repeats``) and the least CPU seconds of each stage over the runs."""
+    run = dict(min(rs, key=lambda r: r["cpu_s"]))
+    run["cpu_s_repeats"] = [r["cpu_s"] for r in rs]
+    run["stages_cpu_s"] = {k: min(r["stages_cpu_s"][k] for r in rs) for k in run["stages_cpu_s"]}
+    run["x_real_time"] = run["duration_s"] / run["cpu_s"]
+    run["stages_x_real_time"] = {k: (run["duration_s"] / v if v > 0 else None) for k, v in run["stages_cpu_s"].items()}
+    return run
 
 
 if __name__ == "__main__":

@@ -16,3 +16,15 @@ def test_a_variant_names_the_estimator_and_its_graph_overrides():
     method, backbone, sensors, overrides = parse_variant("graph-fused:tlio:all:preintegration_hz=none:rel_tol=1e-5:chained")
     assert (method, backbone, sensors) == ("graph-fused", "tlio", "all")
     assert overrides == {"preintegration_hz": None, "rel_tol": 1e-5, "initial_guess": "chained"}
+
+
+def test_repeats_report_the_fastest_run_and_each_stage_at_its_least():
+    from speed_benchmark import least
+
+    runs = [
+        {"duration_s": 60.0, "cpu_s": 3.0, "stages_cpu_s": {"graph": 1.0, "solve": 2.0}, "ate_m": 1.0},
+        {"duration_s": 60.0, "cpu_s": 2.0, "stages_cpu_s": {"graph": 1.2, "solve": 0.8}, "ate_m": 1.0},
+    ]
+    run = least(runs)
+    assert run["cpu_s"] == 2.0 and run["cpu_s_repeats"] == [3.0, 2.0] and run["x_real_time"] == 30.0
+    assert run["stages_cpu_s"] == {"graph": 1.0, "solve": 0.8}
