@@ -37,6 +37,7 @@ pose = PoseNet input: body gyro, body specific force (gravity kept), world up in
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import cos, sin, sqrt
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -118,6 +119,25 @@ def _exp_so3(w: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(w).as_matrix()
 
 
+def _rodrigues(w: np.ndarray) -> np.ndarray:
+    """Exp of one rotation vector (3,) as a 3x3 matrix, on Python floats: the filter below turns three
+    vectors per step, where scipy's per-call cost (23 us against 4 us) dominated."""
+    x, y, z = (float(v) for v in w)
+    th2 = x * x + y * y + z * z
+    if th2 < 1e-12:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = sqrt(th2)
+        a, b = sin(th) / th, (1.0 - cos(th)) / th2
+    return np.array(
+        [
+            [1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
+            [b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x],
+            [b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)],
+        ]
+    )
+
+
 def imu_attitude(
     t: np.ndarray, gyro_B: np.ndarray, accel_B: np.ndarray, q0: np.ndarray, step: int = IMU_ATT_STEP
 ) -> np.ndarray:
@@ -133,26 +153,29 @@ def imu_attitude(
     Q = rotation_from_wxyz(gyro_attitude(t, gyro_B, np.array([1.0, 0.0, 0.0, 0.0]))).as_matrix()
     f_rel = np.einsum("nij,nj->ni", Q, accel_B)
     keys = np.arange(0, n, step)
+    ends = np.minimum(keys + step, n)
+    f_mean = np.add.reduceat(f_rel, keys, axis=0) / (ends - keys)[:, None]
     R = rotation_from_wxyz(q0).as_matrix()
-    out = np.empty((n, 3, 3))
+    R_key = np.empty((len(keys), 3, 3))
+    bias_key = np.empty((len(keys), 3))
     bias = np.zeros(3)
     f_lp = None
     ez = np.array([0.0, 0.0, 1.0])
-    for k0 in keys:
-        k1 = min(k0 + step, n)
-        dt = t[k0:k1] - t[k0]
-        rel = np.swapaxes(Q[k0], 0, 1) @ Q[k0:k1]
-        out[k0:k1] = R @ rel @ _exp_so3(-bias[None, :] * dt[:, None])
+    for s, (k0, k1) in enumerate(zip(keys, ends)):
+        R_key[s], bias_key[s] = R, bias  # the step's samples: R Q[k0]^T Q[k] Exp(-bias (t_k - t_k0)), after the loop
+        last = R @ (Q[k0].T @ Q[k1 - 1]) @ _rodrigues(-bias * (t[k1 - 1] - t[k0]))
         T = max(t[k1 - 1] - t[k0], 1e-3)
-        f_W = R @ (Q[k0].T @ f_rel[k0:k1].mean(axis=0))
+        f_W = R @ (Q[k0].T @ f_mean[s])
         f_lp = f_W if f_lp is None else f_lp + min(1.0, T / TILT_TAU_S) * (f_W - f_lp)
         c = np.cross(f_lp / max(np.linalg.norm(f_lp), 1e-9), ez)
-        c_B = out[k1 - 1].T @ c
-        bias -= BIAS_GAIN * T * c_B
-        R = _exp_so3(TILT_GAIN * T * c) @ out[k1 - 1]
+        bias = bias - BIAS_GAIN * T * (last.T @ c)
+        R = _rodrigues(TILT_GAIN * T * c) @ last
         if k1 < n:
-            R = R @ Q[k1 - 1].T @ Q[k1] @ _exp_so3(-bias * (t[k1] - t[k1 - 1]))
-    return out
+            R = R @ Q[k1 - 1].T @ Q[k1] @ _rodrigues(-bias * (t[k1] - t[k1 - 1]))
+    owner = np.repeat(np.arange(len(keys)), ends - keys)
+    rel = np.einsum("nji,njk->nik", Q[keys][owner], Q)
+    drift = _exp_so3(-bias_key[owner] * (t - t[keys][owner])[:, None])
+    return R_key[owner] @ rel @ drift
 
 
 def estimated_attitude(

@@ -109,3 +109,27 @@ def test_windows_of_several_starts_are_the_single_windows_stacked(tiny_streams) 
                 np.testing.assert_allclose(batch[key][i], single[key], atol=1e-6)
     with pytest.raises(ValueError, match="inference"):
         window(st, "tlio", starts, 200)
+
+
+def test_rodrigues_is_scipys_exp():
+    from scipy.spatial.transform import Rotation
+
+    from mario_fg.nets.features import _rodrigues
+
+    for w in ([0.0, 0.0, 0.0], [1e-9, -2e-9, 3e-9], [0.01, -0.02, 0.3], [2.0, -1.0, 0.5]):
+        np.testing.assert_allclose(_rodrigues(np.array(w)), Rotation.from_rotvec(w).as_matrix(), atol=1e-15)
+
+
+def test_imu_attitude_finds_the_tilt_of_a_still_head_and_its_gyro_bias():
+    from scipy.spatial.transform import Rotation
+
+    from mario_fg.nets.features import imu_attitude
+
+    t = np.arange(0.0, 60.0, 0.005)
+    R0 = Rotation.from_euler("xy", [10.0, -5.0], degrees=True).as_matrix()  # true attitude, held still
+    accel = np.tile(R0.T @ np.array([0.0, 0.0, 9.81]), (len(t), 1))
+    gyro = np.tile([0.002, -0.001, 0.0], (len(t), 1))  # pure bias
+    R = imu_attitude(t, gyro, accel, np.array([1.0, 0.0, 0.0, 0.0]))  # started level: 11 deg off
+    up_true, up_est = R0.T @ [0.0, 0.0, 1.0], R[-1].T @ [0.0, 0.0, 1.0]
+    assert np.degrees(np.arccos(np.clip(up_true @ up_est, -1.0, 1.0))) < 0.5
+    assert np.degrees(np.arccos(np.clip(R[0].T[2] @ up_true, -1.0, 1.0))) > 10.0
