@@ -6,6 +6,8 @@ kernel's threshold ``k`` is in whitened units (multiples of sigma).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import gtsam
 import numpy as np
 
@@ -17,13 +19,25 @@ DEFAULT_ROBUST_K: dict[str, float] = {"huber": 1.345, "cauchy": 2.3849}
 
 
 def sigmas_noise(sigmas: float | np.ndarray, dim: int) -> gtsam.noiseModel.Base:
-    """Diagonal model from a scalar sigma (isotropic) or ``dim`` sigmas; all must be > 0."""
+    """Diagonal model from a scalar sigma (isotropic) or ``dim`` sigmas; all must be > 0.
+
+    Isotropic models are shared per (dim, sigma) (gtsam noise models are immutable): a graph
+    builds thousands of equal baro, random-walk and zero-velocity models."""
+    if np.ndim(sigmas) == 0:
+        return _isotropic(dim, float(sigmas))
     s = np.broadcast_to(np.asarray(sigmas, dtype=np.float64), (dim,)).copy()
     if not np.all(np.isfinite(s)) or np.any(s <= 0.0):
         raise ValueError(f"sigmas must be finite and > 0, got {s}")
     if np.all(s == s[0]):
-        return gtsam.noiseModel.Isotropic.Sigma(dim, float(s[0]))
+        return _isotropic(dim, float(s[0]))
     return gtsam.noiseModel.Diagonal.Sigmas(s)
+
+
+@lru_cache(maxsize=4096)
+def _isotropic(dim: int, sigma: float) -> gtsam.noiseModel.Base:
+    if not (np.isfinite(sigma) and sigma > 0.0):
+        raise ValueError(f"sigmas must be finite and > 0, got {sigma}")
+    return gtsam.noiseModel.Isotropic.Sigma(dim, sigma)
 
 
 def covariance_noise(cov: np.ndarray, dim: int) -> gtsam.noiseModel.Base:
