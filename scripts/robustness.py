@@ -32,7 +32,7 @@ from _common import provenance, score, single_thread
 import factors
 from mario_fg.atomic import write_report
 from mario_fg.graph import gating
-from mario_fg.graph.builder import _window_mean, baro_without_drift, keyframe_times
+from mario_fg.graph.builder import _keyframe_pressure, baro_without_drift, keyframe_times
 from mario_fg.graph.config import CLASSICAL, PROTECTIONS, GraphConfig
 from mario_fg.graph.learned import baro_drift_flags, keyframe_samples, learned_measurements, measurement_up
 from mario_fg.graph.pedestrian import pedestrian_windows
@@ -95,8 +95,7 @@ def detect(job: tuple[int, float, str]) -> dict:
     kf = keyframe_times(rec, c.keyframe_hz)
     imu2 = shifted(rec.imu2, estimate_time_offset(rec.imu, rec.imu2, c.imu2_max_offset_s))
     jumps = gating.bias_jump_intervals(rec.imu, imu2, kf, c.bias_jump_k_sigma, c.bias_jump_min_gyro_rads, c.bias_jump_min_accel_mps2)
-    half = 0.5 / c.keyframe_hz
-    alt = factors.isa_altitude_from_pressure(np.array([_window_mean(rec.baro.t, rec.baro.pressure, t - half, t + half) for t in kf]))
+    alt = factors.isa_altitude_from_pressure(_keyframe_pressure(rec.baro, kf, c.keyframe_hz)[0])
     steps = gating.baro_step_intervals(kf, alt, rec.imu, c.baro_step_k_sigma, c.baro_step_min_m)
     st = recording_streams(rec, "imu", q0=rec.ground_truth.q[0])
     ends = keyframe_samples(kf, rec)

@@ -146,11 +146,10 @@ def preintegrate(
     per = max(int(round(imu.rate_hz / config.preintegration_hz)), 1) if config.preintegration_hz else 1
     none = np.zeros(len(kf_t) - 1, dtype=bool)
     gyro_jumps, accel_jumps = (none, none) if jumps is None else (jumps.gyro, jumps.accel)
-    zero = gtsam.imuBias.ConstantBias()
-    samples = np.hstack([imu.accel, imu.gyro])
     if len(kf_t) < 2:
         return Preintegrated(pims=[], params=params)
-    meas, dt, ends = interval_pieces(imu.t, samples, kf_t, per)
+    zero = gtsam.imuBias.ConstantBias()
+    meas, dt, ends = interval_pieces(imu.t, np.hstack([imu.accel, imu.gyro]), kf_t, per)
     accel = midpoint_specific_force(meas[:, :3], meas[:, 3:], dt)
     pims = []
     for k, (a, b) in enumerate(zip(np.r_[0, ends[:-1]], ends)):
@@ -198,8 +197,6 @@ class ClassicalGraph:
     interval_factors: list[list[int]] = field(default_factory=list)
     keyframe_factors: list[list[int]] = field(default_factory=list)
     stillness: np.ndarray | None = None
-    pedestrian_quiet: np.ndarray | None = None
-    """Boolean per keyframe interval: inside a quiet window of the pedestrian model (``graph.pedestrian``)."""
     baro_altitude: np.ndarray | None = None
     detections: dict[str, int] = field(default_factory=dict)
     """Fault protections that fired: counts of flagged intervals or rejected samples."""

@@ -287,10 +287,10 @@ def baro_drift_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, w
     sqrt(sum (t - mean t)^2)): one corrupted pause cannot fake a drift that several independent
     ones agree on.
     """
-    edges = _cells(kf_t)
-    runs = [(a, b) for a, b in _events(quiet & ~_quiet_steps(altitude, quiet)) if b - a >= 2]
-    if len(kf_t) < 2 or not runs:
+    runs = [(a, b) for a, b in _events(quiet & ~_quiet_steps(altitude, quiet)) if b - a >= 2] if len(kf_t) > 1 else []
+    if not runs:
         return np.full(max(len(kf_t) - 1, 0), np.nan)
+    edges = _cells(kf_t)
     centre, slope, weight, spread, rms = (np.zeros(len(runs)) for _ in range(5))
     for r, (a, b) in enumerate(runs):
         t = kf_t[a : b + 1] - kf_t[a : b + 1].mean()

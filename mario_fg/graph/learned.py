@@ -28,7 +28,6 @@ from math import erf
 from pathlib import Path
 
 import numpy as np
-import torch
 from gtsam.symbol_shorthand import V, X
 from scipy.stats import chi2
 
@@ -42,9 +41,8 @@ from mario_fg.geometry import heading, rot_z
 from mario_fg.graph import gating
 from mario_fg.graph.builder import ClassicalGraph, baro_bias_key
 from mario_fg.graph.config import GraphConfig
-from mario_fg.nets.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams, window
-from mario_fg.nets.inference import AIRIO_OUTPUTS, WINDOW
-from mario_fg.nets.models import SENSOR_SETS
+from mario_fg.nets.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams
+from mario_fg.nets.inference import AIRIO_OUTPUTS, WINDOW, run_windows
 from mario_fg.nets.registry import WEIGHTS_DIR, load_checkpoint, load_model
 
 MEASUREMENT_KIND = {"tlio": "displacement", "eqnio": "displacement", "ronin": "heading_velocity", "airio": "body_velocity"}
@@ -53,7 +51,6 @@ DISPLACEMENT_BACKBONES = tuple(a for a, k in MEASUREMENT_KIND.items() if k == "d
 CALIBRATION_FILE = WEIGHTS_DIR / "calibration.json"
 FALLBACK_CORRELATION_S = 1.0
 """Uncalibrated overlap: errors assumed correlated over one second of keyframes."""
-BATCH = 64
 
 
 @dataclass
@@ -143,20 +140,6 @@ def keyframe_samples(kf_t: np.ndarray, rec: Recording) -> np.ndarray:
     return np.rint((kf_t - common_span(rec)[0]) * RATE_HZ).astype(int)
 
 
-@torch.no_grad()
-def predict_windows(model: torch.nn.Module, st: Streams, arch: str, sensors: str, starts: list[int], remove_gravity: bool) -> dict[str, np.ndarray]:
-    """The model's outputs (mean, logstd, and EqNIO's yaw) for every window start, batched."""
-    keys = SENSOR_SETS[sensors]
-    outs: dict[str, list[np.ndarray]] = {}
-    for b in range(0, len(starts), BATCH):
-        x = window(st, arch, np.asarray(starts[b : b + BATCH]), WINDOW[arch], remove_gravity, targets=False)[0]
-        out = model({k: torch.from_numpy(x[k]) for k in keys})
-        for name in ("mean", "logstd", "yaw"):
-            if name in out:
-                outs.setdefault(name, []).append(out[name].numpy())
-    return {k: np.concatenate(v).astype(np.float64) for k, v in outs.items()}
-
-
 def _windows(arch: str, ends: np.ndarray, n: int, lag: int) -> tuple[list[tuple[int, int]], list[int], list[int]]:
     """Keyframe pairs, window starts and output step (AirIO) of every usable keyframe."""
     length = WINDOW[arch]
@@ -189,7 +172,7 @@ def learned_measurements(st: Streams, ends: np.ndarray, model_name: str, keyfram
     pairs, starts, steps = _windows(arch, ends, len(st), lag)
     if not pairs:
         return LearnedMeasurements(kind, [], np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)))
-    out = predict_windows(load_model(model_name), st, arch, sensors, starts, remove_gravity)
+    out = {k: v.astype(np.float64) for k, v in run_windows(load_model(model_name), st, arch, sensors, starts, WINDOW[arch], remove_gravity).items()}
     mean, var = out["mean"], np.exp(2.0 * out["logstd"])
     if arch == "airio":
         rows = np.arange(len(steps))

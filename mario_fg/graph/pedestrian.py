@@ -311,7 +311,6 @@ def fit_step_length(steps: np.ndarray, frequency: np.ndarray, distance_m: np.nda
 def add_pedestrian_factors(cg: ClassicalGraph, win: PedestrianWindows, config: GraphConfig) -> dict[str, int]:
     """Add the pedestrian displacement and stillness factors of the windows ``win``
     (:func:`pedestrian_windows`) to ``cg``; returns counts by name."""
-    cg.pedestrian_quiet = quiet_intervals(win, len(cg.kf_t) - 1)
     moving = 0
     for (i, j), n, d, still, delta in zip(win.pairs, win.steps, win.forward_m, win.still, win.direction):
         if still:

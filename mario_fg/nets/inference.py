@@ -34,14 +34,20 @@ BATCH = 64
 
 
 @torch.no_grad()
-def run_windows(model: torch.nn.Module, st: Streams, arch: str, sensors: str, starts: list[int], length: int, remove_gravity: bool) -> np.ndarray:
-    """The model's mean output for every window start, batched (numpy)."""
+def run_windows(
+    model: torch.nn.Module, st: Streams, arch: str, sensors: str, starts: list[int], length: int, remove_gravity: bool
+) -> dict[str, np.ndarray]:
+    """The model's outputs (mean, and logstd and EqNIO's yaw where it has them; float32 numpy) for
+    every window start, batched."""
     keys = SENSOR_SETS[sensors]
-    outs = []
+    outs: dict[str, list[np.ndarray]] = {}
     for i in range(0, len(starts), BATCH):
         x = window(st, arch, np.asarray(starts[i : i + BATCH]), length, remove_gravity, targets=False)[0]
-        outs.append(model({k: torch.from_numpy(x[k]) for k in keys})["mean"].numpy())
-    return np.concatenate(outs)
+        out = model({k: torch.from_numpy(x[k]) for k in keys})
+        for name in ("mean", "logstd", "yaw"):
+            if name in out:
+                outs.setdefault(name, []).append(out[name].numpy())
+    return {k: np.concatenate(v) for k, v in outs.items()}
 
 
 def integrate(
@@ -53,18 +59,18 @@ def integrate(
         raise InputError(f"recording has {n / RATE_HZ:.2f} s on the 200 Hz grid; {arch} needs more than {WINDOW[arch] / RATE_HZ:.0f} s")
     if arch in ("tlio", "eqnio"):
         starts = list(range(1, n - 199, 200))
-        d = run_windows(model, st, arch, sensors, starts, 200, remove_gravity)
+        d = run_windows(model, st, arch, sensors, starts, 200, remove_gravity)["mean"]
         ref = np.array(starts) - 1
         steps = np.einsum("kij,kj->ki", rot_z(heading(st.R[ref])), d)
         idx = np.append(ref, ref[-1] + 200)
     elif arch == "ronin":
         starts = list(range(0, n - 199, RONIN_STRIDE))
-        v = run_windows(model, st, arch, sensors, starts, 200, remove_gravity)
+        v = run_windows(model, st, arch, sensors, starts, 200, remove_gravity)["mean"]
         idx = np.array(starts) + 199
         steps = np.einsum("kij,kj->ki", rot_z(heading(st.R[idx])), v)[:-1] * RONIN_STRIDE / RATE_HZ
     else:
         starts = list(range(0, n - 999, AIRIO_OUTPUTS * AIRIO_STEP))
-        v = run_windows(model, st, arch, sensors, starts, 1000, remove_gravity).reshape(-1, 3)
+        v = run_windows(model, st, arch, sensors, starts, 1000, remove_gravity)["mean"].reshape(-1, 3)
         idx = (np.array(starts)[:, None] + AIRIO_STEP * np.arange(AIRIO_OUTPUTS)[None]).reshape(-1)
         steps = np.einsum("kij,kj->ki", st.R[idx], v)[:-1] * AIRIO_STEP / RATE_HZ
     origin = st.p[idx[0]] if p0 is None else p0

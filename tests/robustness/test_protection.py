@@ -72,6 +72,7 @@ def test_classical_drift_test_flags_a_weather_front_seen_while_standing():
         return build_graph(rec, initial_state(rec), CLASSICAL)
 
     front = built([WeatherFront(t_start_s=10.0, duration_s=70.0, delta_pa=-300.0)])
-    assert front.pedestrian_quiet.mean() > 0.1
+    quiet_s = front.detections["pedestrian_quiet_windows"] * CLASSICAL.ped_window_s
+    assert quiet_s > 0.1 * (front.kf_t[-1] - front.kf_t[0])
     assert front.detections["baro_drift_intervals"] > 0
     assert built([]).detections["baro_drift_intervals"] == 0
