@@ -41,12 +41,19 @@ def _isotropic(dim: int, sigma: float) -> gtsam.noiseModel.Base:
 
 
 def covariance_noise(cov: np.ndarray, dim: int) -> gtsam.noiseModel.Base:
-    """Gaussian model from ``dim`` variances (diagonal) or a (dim, dim) covariance.
+    """Gaussian model from ``dim`` variances (diagonal) or a (dim, dim) covariance (diagonal when its
+    off-diagonal entries are zero).
 
     A full covariance must be symmetric (to 1e-6 relative) and positive definite (Cholesky);
     it is symmetrised before use.
     """
     cov = np.asarray(cov, dtype=np.float64)
+    if cov.shape == (dim, dim) and not np.any(cov[~np.eye(dim, dtype=bool)]):
+        # the same whitening as a Gaussian model, without its checks and Cholesky (0.1 ms a factor)
+        variances = np.diagonal(cov)
+        if not (np.all(np.isfinite(variances)) and np.all(variances > 0.0)):
+            raise ValueError("covariance must be finite and positive definite")
+        return gtsam.noiseModel.Diagonal.Variances(variances)
     if cov.shape == (dim,):
         if not np.all(np.isfinite(cov)) or np.any(cov <= 0.0):
             raise ValueError(f"variances must be finite and > 0, got {cov}")

@@ -19,18 +19,21 @@ The IMU rows get the noise of an acceleration error ``ACCEL_SIGMA`` (bias and ti
 tilt is 0.17 m/s^2), so the network governs the trajectory beyond a few keyframes.
 
 With the magnetometer, :func:`mag_globals` fits the azimuth of magnetic north psi0 and the hard
-iron to the graph's field-heading rows at the same attitudes (Gauss-Newton on 4 unknowns): from
-psi0 of the first sample and no hard iron the global solve spent its iterations on them.
+iron to the graph's field-heading rows at the same attitudes (from psi0 of the first sample and no
+hard iron the global solve spent its iterations on them), and before that the heading drift of the
+attitude estimate, by which the attitudes are turned (``GraphConfig.mag_heading_knot_s``).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import gtsam
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from factors._math import rot_z
+from factors._math import rot_z, wrap_angle
 from factors.heading import heading
 from factors.mag_field import mag_field_residual
 from factors.noise import DEFAULT_ROBUST_K
@@ -123,27 +126,97 @@ def chained_states(
     return x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
 
 
+MAG_GLOBALS_MAX_ITERATIONS = 50
+HEADING_DRIFT_RATE_SIGMA = 0.01
+"""rad/s: prior on the heading drift rate between two heading knots of :func:`mag_globals` (the
+vertical component of a gyro bias; the simulated biases reach 0.01 rad/s)."""
+
+
+@dataclass
+class MagGlobals:
+    """The magnetometer's global states at a fixed attitude: azimuth of magnetic north ``psi0``
+    (rad, CCW from W +X), the ``hard_iron`` (3,) uT (sensor frame), and the ``heading`` (n,) rad by
+    which to turn each keyframe attitude about W's up for the field to point north (0 without knots)."""
+
+    psi0: float
+    hard_iron: np.ndarray
+    heading: np.ndarray
+
+
+def _hat_weights(t: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """(len(t), len(knots)) linear-interpolation weights of the times ``t`` between ``knots``."""
+    j = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
+    a = np.clip((t - knots[j]) / (knots[j + 1] - knots[j]), 0.0, 1.0)
+    M = np.zeros((len(t), len(knots)))
+    M[np.arange(len(t)), j] = 1.0 - a
+    M[np.arange(len(t)), j + 1] = a
+    return M
+
+
 def mag_globals(
-    cg: ClassicalGraph, attitude: np.ndarray, R_B_S: np.ndarray, hard_iron_sigma: float, iterations: int = 6
-) -> tuple[float, np.ndarray] | None:
-    """psi0 (rad) and the hard iron (3,) uT that fit the graph's magnetometer field-heading rows at
-    the keyframe attitudes ``attitude`` (n,3,3) R_W_B, Cauchy-weighted, with the hard iron's prior
-    (zero, ``hard_iron_sigma`` uT); None without such rows."""
+    cg: ClassicalGraph, attitude: np.ndarray, R_B_S: np.ndarray, hard_iron_sigma: float, knot_s: float | None = None, rel_tol: float = 1e-6
+) -> MagGlobals | None:
+    """psi0, the hard iron and (with ``knot_s``) a heading correction that fit the graph's
+    magnetometer field-heading rows at the keyframe attitudes ``attitude`` (n,3,3) R_W_B,
+    Cauchy-weighted, with the hard iron's prior (zero, ``hard_iron_sigma`` uT); None without such rows.
+
+    The heading correction is piecewise linear in time between knots every ``knot_s`` seconds,
+    zero at the first keyframe (psi0 takes a constant offset), each knot-to-knot change held by
+    :data:`HEADING_DRIFT_RATE_SIGMA` * ``knot_s``: the heading the attitude estimate's gyro drifted by,
+    as the magnetometer sees it. A hard iron turns the azimuth by an amount that depends on the
+    body's heading, a drift by one that depends on time, so the two separate once the wearer turns.
+    Levenberg-Marquardt from psi0 = the rows' mean azimuth, no hard iron and no correction, each
+    step kept only when it lowers the robust cost, until a step lowers it by less than ``rel_tol``:
+    the azimuth is far from linear in a hard iron of the field's size (~50 uT), and plain
+    Gauss-Newton steps ran off (a 300-s ``mixed`` recording: 6 steps to a 570 uT hard iron and a
+    worse fit than none, which the graph's solve then took 47 iterations to undo).
+    """
     keys, m_S, W = cg.batches.rows("mag_field_heading")
     if not len(keys):
         return None
-    R = attitude[_index(keys[:, 0])]
+    k = _index(keys[:, 0])
+    R = attitude[k]
+    tau = cg.kf_t - cg.kf_t[0]
+    span = float(tau[-1])
+    n_knots = int(np.ceil(span / knot_s)) + 1 if knot_s and span > 0 else 1
+    knots = np.linspace(0.0, span, n_knots)
+    hats = _hat_weights(tau[k], knots)[:, 1:] if n_knots > 1 else np.zeros((len(k), 0))
     w_info = W[:, 0, 0] ** 2
-    h = np.zeros(3)
-    r0 = mag_field_residual(R, 0.0, m_S, h, R_B_S)[0][:, 0]
-    psi0 = float(np.arctan2(np.sin(r0).sum(), np.cos(r0).sum()))
     k2 = DEFAULT_ROBUST_K["cauchy"] ** 2
-    for _ in range(iterations):
-        r, _, H_psi, H_h = mag_field_residual(R, psi0, m_S, h, R_B_S)
-        J = np.concatenate([H_psi[:, 0], H_h[:, 0]], axis=1)
-        w = w_info * k2 / (k2 + w_info * r[:, 0] ** 2)
-        A = J.T @ (w[:, None] * J) + np.diag([0.0, *[1.0 / hard_iron_sigma**2] * 3])
-        b = -J.T @ (w * r[:, 0]) - np.r_[0.0, h / hard_iron_sigma**2]
-        step = np.linalg.solve(A, b)
-        psi0, h = psi0 + float(step[0]), h + step[1:]
-    return psi0, h
+    n_par = 4 + n_knots - 1
+    prior = np.zeros((n_par, n_par))
+    prior[1:4, 1:4] = np.eye(3) / hard_iron_sigma**2
+    if n_knots > 1:
+        D = (np.eye(n_knots)[1:] - np.eye(n_knots)[:-1])[:, 1:]
+        prior[4:, 4:] = D.T @ D / (HEADING_DRIFT_RATE_SIGMA * knot_s) ** 2
+
+    def cost(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        r, _, H_psi, H_h = mag_field_residual(R, x[0], m_S, x[1:4], R_B_S)
+        r = wrap_angle(r[:, 0] + hats @ x[4:])
+        s = w_info * r**2
+        J = np.concatenate([H_psi[:, 0], H_h[:, 0], hats], axis=1)
+        return 0.5 * k2 * float(np.log1p(s / k2).sum()) + 0.5 * float(x @ prior @ x), r, J, w_info * k2 / (k2 + s)
+
+    x = np.zeros(n_par)
+    r0 = mag_field_residual(R, 0.0, m_S, x[1:4], R_B_S)[0][:, 0]
+    x[0] = np.arctan2(np.sin(r0).sum(), np.cos(r0).sum())
+    c, r, J, w = cost(x)
+    lam = 1e-4
+    for _ in range(MAG_GLOBALS_MAX_ITERATIONS):
+        A = J.T @ (w[:, None] * J) + prior
+        b = -J.T @ (w * r) - prior @ x
+        while lam < 1e10:
+            step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-9), b)
+            trial = cost(x + step)
+            if trial[0] < c:
+                break
+            lam *= 10.0
+        else:
+            break
+        decrease = c - trial[0]
+        x, (c, r, J, w) = x + step, trial
+        lam = max(lam / 10.0, 1e-9)
+        if decrease <= rel_tol * c:
+            break
+    heading = _hat_weights(tau, knots)[:, 1:] @ x[4:] if n_knots > 1 else np.zeros(len(tau))
+    return MagGlobals(psi0=float(wrap_angle(x[0])), hard_iron=x[1:4], heading=heading)

@@ -98,6 +98,17 @@ class GraphConfig:
     The pipeline turns it off where the chained attitude is the orientation smoother's (networks
     that read the magnetometer): that heading does not drift with the gyro bias, and on fresh seed
     880003 network-fused TLIO +all took 10 LM iterations with the prefix and 5 without it (same optimum).
+    ``mag_heading_knot_s`` (None: off; default 30 s): with the magnetometer in the graph, the chained
+    guess's attitudes are turned by the heading drift the magnetometer shows, piecewise linear
+    with a knot every ``mag_heading_knot_s`` seconds, fitted with psi0 and the hard iron
+    (``graph.chained.mag_globals``); it replaces the bias prefix there. The prefix's drift rate
+    from 30 s is no guide to 5 minutes: the head's pitch changes how a gyro bias shows in heading,
+    and the guess was still 60 deg off at the end of a 300-s recording, which LM spent 17 iterations
+    turning (57 on a ``walk``). On 16 fresh 300-s recordings (seeds 9721-9724 x mixed / office / walk /
+    stairs, sensor start, graph-fused TLIO +all and +mag, 32 runs) the main solve took 4-5 LM
+    iterations (before: mean 20.9 with the prefix's, at most 80), total CPU 402 -> 193 s, mean
+    ATE 4.857 -> 4.859 m (every run within -0.7 / +1.8 %), heading RMSE 2.91 deg both; the prefix
+    kept in front of the knots added 10 % CPU and changed nothing.
 
     ``mag_cell_m`` (None: off): the magnetometer's heading error is a disturbance that follows
     the place, not the time (``graph.mag_disturbance``): in a batch solve each field-heading row
@@ -255,6 +266,7 @@ class GraphConfig:
     chunk_s: float = 5.0
     initial_guess: str = "chained"
     bias_prefix_s: float = 30.0
+    mag_heading_knot_s: float | None = 30.0
     max_iterations: int = 300
     rel_tol: float = 1e-6
 

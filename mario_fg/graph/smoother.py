@@ -21,6 +21,7 @@ from gtsam.symbol_shorthand import B, C, V, X
 from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
+from factors._math import rot_z
 from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
@@ -68,11 +69,11 @@ def predict_keyframe(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
     pred = cg.imu1.pims[k].predict(state, bias)
     values.insert(X(k + 1), pred.pose())
     values.insert(V(k + 1), pred.velocity())
-    values.insert(B(k + 1), bias)
+    values.insert(B(k + 1), constant_bias=bias)
     if cg.imu2 is not None:
-        values.insert(C(k + 1), values.atConstantBias(C(k)))
+        values.insert(C(k + 1), constant_bias=values.atConstantBias(C(k)))
     if cg.has_baro:
-        values.insert(baro_bias_key(k + 1), values.atDouble(baro_bias_key(k)))
+        values.insert(baro_bias_key(k + 1), c=values.atDouble(baro_bias_key(k)))
 
 
 def _hold(values: gtsam.Values, cg: ClassicalGraph, k: int) -> gtsam.NonlinearFactorGraph:
@@ -133,13 +134,14 @@ def chained_values(
     the hard iron fitted at those attitudes (``chained.mag_globals``). With
     ``config.bias_prefix_s`` the graph's first seconds are solved first (:func:`solve_prefix`) and
     the chain is made again with every B_k at the primary gyro bias found there and the attitudes
-    turned by the heading drift the prefix showed (:func:`heading_drift_rate`); ``stats``, if
-    given, receives the prefix solve's LM ``iterations`` (0 without one)."""
+    turned by the heading drift the prefix showed (:func:`heading_drift_rate`), unless the
+    magnetometer's heading correction turns them (``config.mag_heading_knot_s``, ``chained.mag_globals``);
+    ``stats``, if given, receives the prefix solve's LM ``iterations`` (0 without one)."""
     stats = {} if stats is None else stats
     stats["iterations"] = 0
     values = _chained(rec, cg, start, config, attitude, np.zeros(3))
     n_prefix = int(round(config.bias_prefix_s * config.keyframe_hz))
-    if n_prefix < 1 or PREFIX_FRACTION_MAX * len(cg.kf_t) < n_prefix:
+    if n_prefix < 1 or PREFIX_FRACTION_MAX * len(cg.kf_t) < n_prefix or _mag_turns_heading(cg, config):
         return values
     solved = solve_prefix(cg, values, n_prefix, config, stats)
     bias = np.mean([solved.atConstantBias(B(k)).gyroscope() for k in range(n_prefix + 1)], axis=0)
@@ -148,6 +150,12 @@ def chained_values(
     tau = cg.kf_t - cg.kf_t[0]
     turned = Rotation.from_rotvec(-rate * tau[:, None] * np.array([0.0, 0.0, 1.0])).as_matrix() @ attitude
     return _chained(rec, cg, start, config, turned, bias, values)
+
+
+def _mag_turns_heading(cg: ClassicalGraph, config: GraphConfig) -> bool:
+    """Whether the chained guess takes its heading from the magnetometer (``config.mag_heading_knot_s``),
+    which then replaces the bias prefix's drift rate."""
+    return cg.has_mag and bool(config.mag_heading_knot_s)
 
 
 def _chained(
@@ -162,31 +170,37 @@ def _chained(
     """The chained guess at keyframe attitudes ``attitude`` with every B_k at gyro bias ``gyro_bias`` (rad/s).
 
     ``previous``: an earlier chained guess of the same graph, whose second-IMU and baro biases are
-    kept (a copy; inserting a bias or a double into ``gtsam.Values`` from Python costs ~30 us)."""
+    kept (a copy). Biases and doubles go in by keyword (``constant_bias=``, ``c=``): pybind then
+    skips the ~40 overloads before theirs, each a failed numpy conversion (15 instead of 47-53 us a call)."""
     vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
+    R_B_S = rec.mag.T_B_S[:3, :3] if cg.has_mag else None
+    if _mag_turns_heading(cg, config):
+        drift = mag_globals(cg, attitude, R_B_S, config.hard_iron_sigma_ut, config.mag_heading_knot_s)
+        attitude = attitude if drift is None else rot_z(drift.heading) @ attitude
     p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
     weight_mag_by_place(cg, p, config)
     R = Rotation.from_matrix(attitude).as_matrix()
     values = initial_values(rec, cg, start) if previous is None else gtsam.Values(previous)
-    fit = mag_globals(cg, R, rec.mag.T_B_S[:3, :3], config.hard_iron_sigma_ut) if cg.has_mag else None
+    fit = mag_globals(cg, R, R_B_S, config.hard_iron_sigma_ut) if cg.has_mag else None
     if fit is not None:
-        values.update(PSI0_KEY, fit[0])
-        values.update(HARD_IRON_KEY, fit[1])
+        values.update(PSI0_KEY, fit.psi0)
+        values.update(HARD_IRON_KEY, fit.hard_iron)
     bias = gtsam.imuBias.ConstantBias(np.zeros(3), np.asarray(gyro_bias, dtype=float))
     zero = gtsam.imuBias.ConstantBias()
+    baro0 = values.atDouble(baro_bias_key(0)) if cg.has_baro else 0.0
     for k in range(len(cg.kf_t)):
         pose = gtsam.Pose3(gtsam.Rot3(R[k]), p[k])
         if k == 0 or previous is not None:
             values.update(X(k), pose)
             values.update(V(k), v[k])
             if k:
-                values.update(B(k), bias)
+                values.update(B(k), constant_bias=bias)
             continue
-        values.insert(B(k), bias)
+        values.insert(B(k), constant_bias=bias)
         if cg.imu2 is not None:
-            values.insert(C(k), zero)
+            values.insert(C(k), constant_bias=zero)
         if cg.has_baro:
-            values.insert(baro_bias_key(k), values.atDouble(baro_bias_key(0)))
+            values.insert(baro_bias_key(k), c=baro0)
         values.insert(X(k), pose)
         values.insert(V(k), v[k])
     return values
@@ -318,9 +332,9 @@ def copy_keys(values: gtsam.Values, keys, rename: dict[int, int] | None = None) 
         elif letter in "vi":
             out.insert(new, values.atVector(key))
         elif letter in "bc":
-            out.insert(new, values.atConstantBias(key))
+            out.insert(new, constant_bias=values.atConstantBias(key))
         else:
-            out.insert(new, values.atDouble(key))
+            out.insert(new, c=values.atDouble(key))
     return out
 
 

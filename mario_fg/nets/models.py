@@ -99,23 +99,24 @@ class PoseNet(nn.Module):
         self.gru_rot = nn.GRU(hidden + N_JOINTS * 3, hidden, batch_first=True)
         self.head_rot = nn.Linear(hidden, N_JOINTS * 6)
 
-    def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    def forward(self, batch: dict[str, torch.Tensor], rotations: bool = True) -> dict[str, torch.Tensor]:
+        """Every head; without ``rotations`` the rotation GRU is skipped and ``rot6d`` left out
+        (the gait cues read positions, contact and foot velocity only: half the GRU work)."""
         x = batch["pose"]
         b, _, n = x.shape
         f = self.enc(x).transpose(1, 2)
         h, _ = self.gru(f)
         pos = self.head_pos(h)
         gait = self.head_gait(h)
-        g, _ = self.gru_rot(torch.cat([h, pos], dim=-1))
-        rot = self.head_rot(g)
 
         def up(y: torch.Tensor) -> torch.Tensor:
             return y.repeat_interleave(TemporalEncoder.DOWN, dim=1)[:, :n]
 
-        return {
-            "pos": up(pos).reshape(b, n, N_JOINTS, 3), "rot6d": up(rot).reshape(b, n, N_JOINTS, 6),
-            "contact": up(gait[..., :2]), "foot_vel": up(gait[..., 2:]).reshape(b, n, 2, 3),
-        }
+        out = {"pos": up(pos).reshape(b, n, N_JOINTS, 3), "contact": up(gait[..., :2]), "foot_vel": up(gait[..., 2:]).reshape(b, n, 2, 3)}
+        if rotations:
+            g, _ = self.gru_rot(torch.cat([h, pos], dim=-1))
+            out["rot6d"] = up(self.head_rot(g)).reshape(b, n, N_JOINTS, 6)
+        return out
 
     def pose_features(self, x: torch.Tensor) -> torch.Tensor:
         """(B,9,L) PoseNet input -> (B,62,L): orthonormalised 6D joint rotations (54), foot contact

@@ -27,6 +27,14 @@ def test_covariance_noise_whitens_with_the_inverse_covariance() -> None:
     np.testing.assert_allclose(covariance_noise(np.array([0.04, 0.09, 0.01]), 3).sigmas(), [0.2, 0.3, 0.1])
 
 
+def test_diagonal_covariance_matrix_whitens_as_its_variances() -> None:
+    cov = np.diag([0.04, 0.09, 0.01])
+    model = covariance_noise(cov, 3)
+    np.testing.assert_allclose(model.R(), np.diag([5.0, 1.0 / 0.3, 10.0]), rtol=1e-12)
+    with pytest.raises(ValueError, match="positive definite"):
+        covariance_noise(np.diag([0.04, 0.0, 0.01]), 3)
+
+
 def test_covariance_noise_accepts_float32_rounding() -> None:
     cov = np.array([[0.04, 0.01, 0.0], [0.01, 0.09, 0.02], [0.0, 0.02, 0.01]], dtype=np.float32).astype(np.float64)
     cov[0, 1] *= 1.0 + 1e-7

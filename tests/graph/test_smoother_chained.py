@@ -59,9 +59,10 @@ def test_mag_globals_find_north_and_no_hard_iron_at_the_true_attitude(walk):
     rec, start, gt = walk
     cg = build_graph(rec, start, GraphConfig(sensors=SENSOR_SETS["all"]))
     R = rotation_from_wxyz(gt.q[np.searchsorted(gt.t, cg.kf_t)]).as_matrix()
-    psi0, hard_iron = mag_globals(cg, R, rec.mag.T_B_S[:3, :3], 20.0)
-    assert psi0 == pytest.approx(np.pi / 2, abs=np.radians(1.0))  # north at azimuth pi/2 (tests.synthetic)
-    assert np.linalg.norm(hard_iron) < 1.0
+    fit = mag_globals(cg, R, rec.mag.T_B_S[:3, :3], 20.0)
+    assert fit.psi0 == pytest.approx(np.pi / 2, abs=np.radians(1.0))  # north at azimuth pi/2 (tests.synthetic)
+    assert np.linalg.norm(fit.hard_iron) < 1.0
+    assert not fit.heading.any()
     assert mag_globals(build_graph(rec, start, CONFIG), R, rec.mag.T_B_S[:3, :3], 20.0) is None
 
 
@@ -100,3 +101,22 @@ def test_the_bias_prefix_takes_the_gyro_bias_and_its_heading_drift_out_of_the_ch
     bias_B = rec.imu.T_B_S[:3, :3] @ bias_S
     assert not plain.atConstantBias(B(n - 1)).gyroscope().any()
     assert np.linalg.norm(prefixed.atConstantBias(B(n - 1)).gyroscope() - bias_B) < 0.6 * np.linalg.norm(bias_B)
+
+
+def test_mag_globals_knots_find_the_heading_drift_apart_from_a_hard_iron():
+    rec = kinematic_recording(duration=40.0)  # 2.5 turns of the circle
+    hard_iron = np.array([12.0, -6.0, 4.0])
+    rec = replace(rec, mag=replace(rec.mag, field=rec.mag.field + hard_iron))
+    start = initial_state(rec)
+    gt = ground_truth_trajectory(rec.ground_truth)
+    cg = build_graph(rec, start, GraphConfig(sensors=SENSOR_SETS["all"]))
+    R = rotation_from_wxyz(gt.q[np.searchsorted(gt.t, cg.kf_t)]).as_matrix()
+    drift = 0.006 * (cg.kf_t - cg.kf_t[0])  # a gyro's heading drift: 14 deg over the recording
+    drifted = rot_z(drift) @ R
+    fit = mag_globals(cg, drifted, rec.mag.T_B_S[:3, :3], 20.0, knot_s=10.0)
+    assert np.max(np.abs(fit.heading + drift)) < np.radians(1.0)
+    assert fit.psi0 == pytest.approx(np.pi / 2, abs=np.radians(1.0))
+    np.testing.assert_allclose(fit.hard_iron, hard_iron, atol=1.5)
+    # without knots the drift has nowhere to go but psi0 and the hard iron
+    still = mag_globals(cg, drifted, rec.mag.T_B_S[:3, :3], 20.0)
+    assert np.linalg.norm(still.hard_iron - hard_iron) > 3 * np.linalg.norm(fit.hard_iron - hard_iron)

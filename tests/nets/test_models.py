@@ -62,6 +62,16 @@ def test_posenet_shapes_and_causality() -> None:
     assert not torch.allclose(out["rot6d"][:, 60:], out2["rot6d"][:, 60:])
 
 
+def test_posenet_without_rotations_gives_the_same_gait_heads() -> None:
+    torch.manual_seed(0)
+    net = build_model(ModelConfig(arch="posenet", pose_hidden=16)).eval()
+    x = torch.randn(2, 9, 100)
+    full, lean = net({"pose": x}), net({"pose": x}, rotations=False)
+    assert set(full) - set(lean) == {"rot6d"}
+    for k in lean:
+        assert torch.equal(full[k], lean[k])
+
+
 def test_frozen_posenet_gets_no_gradient() -> None:
     model = build_model(ModelConfig(arch="tlio", sensors="pose", width=8, enc_width=8, fused_width=16, pose_hidden=16)).train()
     model(batch("tlio", "pose"))["mean"].sum().backward()
