@@ -144,8 +144,8 @@ def levenberg_marquardt(
     an accepted step lowers the error by less than that, when lambda exceeds ``LAMBDA_MAX``,
     or after ``max_iterations`` linearisations. ``stats``, if given, receives ``iterations``
     (linearisations), ``stop`` (``tolerance``, ``lambda`` or ``max_iterations``), ``qr``
-    (whether Cholesky failed on every ordering and the solves went to QR, :func:`solve_linear`)
-    and ``cholesky_failed`` (on how many orderings it failed).
+    (whether Cholesky failed on every ordering and the solves went to QR, :func:`solve_linear`),
+    ``cholesky_failed`` (on how many orderings it failed) and ``error`` (the returned values' error).
     ``batched``: factors of ``graph`` (by index) to evaluate in vectorised batches instead of
     one by one (``factors.batched``); the elimination ordering still comes from the whole graph.
     ``orderings``: elimination orderings to try Cholesky on before COLAMD of ``graph`` (the
@@ -159,7 +159,7 @@ def levenberg_marquardt(
     zero = values.zeroVectors()
     damping = Damping(values)
     linear: dict = {}
-    stats.update(iterations=0, stop="max_iterations", qr=False, cholesky_failed=0)
+    stats.update(iterations=0, stop="max_iterations", qr=False, cholesky_failed=0, error=err)
     for it in range(max_iterations):
         stats["iterations"] = it + 1
         lin = problem.linearize(values)
@@ -183,6 +183,7 @@ def levenberg_marquardt(
                 stats["stop"] = "lambda"
                 return values
         values, decrease, err = trial, err - trial_err, trial_err
+        stats["error"] = err
         if decrease <= tol:
             stats["stop"] = "tolerance"
             break

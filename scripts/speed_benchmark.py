@@ -1,10 +1,10 @@
 """Cost growth with recording length: x real time per pipeline stage, in-process, one thread.
 
     OMP_NUM_THREADS=1 python scripts/speed_benchmark.py [--durations 60 300] [--seed 101] \
-        [--variants graph-fused:tlio:all classical:tlio:all] [--out results/speed_benchmark.json] [--plot results/figures/speed_growth.png]
+        [--scenario walk] [--variants graph-fused:tlio:all classical:tlio:all] [--out results/speed_benchmark.json] [--plot results/figures/speed_growth.png]
 
 Each (variant, duration) runs in a fresh process (spawn) on a freshly simulated recording
-(default scenario, ``--seed``; never used for tuning) through ``mario_fg.pipeline.estimate``
+(``--scenario``, default ``walk``; ``--seed``; never used for tuning) through ``mario_fg.pipeline.estimate``
 with the benchmark protocol (``init_from_truth=True``). A 5-s warm-up run in the same process
 keeps imports and model loading out of the timings. Stage times are the pipeline's CPU seconds
 per stage (``Estimate.cpu_timings``, ``time.process_time``), the least of ``--repeats`` runs of
@@ -50,8 +50,8 @@ def parse_variant(variant: str) -> tuple[str, str, str, dict]:
     return method, backbone, sensors, overrides
 
 
-def _run(args: tuple[str, str, str, dict, float, int]) -> dict:
-    method, backbone, sensors, overrides, duration, seed = args
+def _run(args: tuple[str, str, str, dict, float, int, str]) -> dict:
+    method, backbone, sensors, overrides, duration, seed, scenario = args
     single_thread()
     warnings.simplefilter("ignore")
     from dataclasses import replace
@@ -62,9 +62,9 @@ def _run(args: tuple[str, str, str, dict, float, int]) -> dict:
 
     graph = replace(CLASSICAL if method == "classical" else GraphConfig(), **overrides) if overrides else None
     spec = pipeline.EstimatorSpec(method=method, sensors=sensors, backbone=backbone, init_from_truth=True, graph=graph)
-    warm = simulate_recording(SimConfig(duration=5.0, seed=seed + 1000))
+    warm = simulate_recording(SimConfig(duration=5.0, seed=seed + 1000, scenario=scenario))
     pipeline.estimate(warm, spec)
-    rec = simulate_recording(SimConfig(duration=duration, seed=seed))
+    rec = simulate_recording(SimConfig(duration=duration, seed=seed, scenario=scenario))
     c0 = time.process_time()
     est = pipeline.estimate(rec, spec)
     cpu = time.process_time() - c0
@@ -78,6 +78,7 @@ def _run(args: tuple[str, str, str, dict, float, int]) -> dict:
         "graph_overrides": {k: v for k, v in overrides.items() if k != "initial_guess"},
         "duration_s": rec.duration,
         "seed": seed,
+        "scenario": scenario,
         "cpu_s": cpu,
         "stages_cpu_s": est.cpu_timings,
         "solver": solver,
@@ -123,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--durations", type=float, nargs="+", default=[60.0, 300.0])
     ap.add_argument("--seed", type=int, default=101)
+    ap.add_argument("--scenario", default="walk", help="simulated scenario (mario_fg.sim): walk (default), mixed, office, stairs")
     ap.add_argument("--repeats", type=int, default=3, help="runs of each estimate, the variants interleaved; the least CPU time (and per stage) is reported")
     ap.add_argument("--variants", nargs="+", default=["graph-fused:tlio:all", "classical:tlio:all"], help="method:backbone:sensors[:initial_guess][:FIELD=VALUE...] (GraphConfig overrides, e.g. preintegration_hz=none; default the method's config)")
     ap.add_argument("--out", type=Path, default=Path("results/speed_benchmark.json"))
@@ -133,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def write() -> None:  # after every run, so a long run that is cut off keeps the finished ones
         payload = {
-            "_source": provenance(seed=a.seed, data=f"simulated default scenario, seed {a.seed}, durations {a.durations}"),
+            "_source": provenance(seed=a.seed, data=f"simulated {a.scenario} scenario, seed {a.seed}, durations {a.durations}"),
             "unit": "CPU seconds (time.process_time, one thread); x real time = recording s / CPU s",
             "runs": runs,
         }
@@ -145,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
             for variant in a.variants:
                 method, backbone, sensors, overrides = parse_variant(variant)
                 with ctx.Pool(1) as pool:
-                    tries[variant].append(pool.map(_run, [(method, backbone, sensors, overrides, duration, a.seed)])[0])
+                    tries[variant].append(pool.map(_run, [(method, backbone, sensors, overrides, duration, a.seed, a.scenario)])[0])
         for variant, rs in tries.items():
             run = least(rs)
             target = TARGETS.get((run["method"], duration))

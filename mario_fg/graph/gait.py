@@ -114,8 +114,7 @@ def predict_gait(st: Streams, model_name: str = "posenet") -> GaitPrediction:
     for b in range(0, len(starts), BATCH):
         chunk = starts[b : b + BATCH]
         x = torch.from_numpy(window(st, "posenet", np.asarray(chunk), length, targets=False)[0]["pose"])
-        pred = model({"pose": x}, rotations=False) if isinstance(model, PoseNet) else model({"pose": x})
-        pred = {k: (torch.sigmoid(v) if k == "contact" else v).numpy() for k, v in pred.items() if k != "rot6d"}
+        pred = {k: (torch.sigmoid(v) if k == "contact" else v).numpy() for k, v in model({"pose": x}, rotations=False).items()}
         for k, v in pred.items():
             outs.setdefault(k, np.zeros((n,) + v.shape[2:]))
         for i, s in enumerate(chunk):

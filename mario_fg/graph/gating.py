@@ -189,7 +189,7 @@ def baro_step_intervals(
     dt = float(np.median(np.diff(kf_t)))
     half = max(int(round(window_s / dt)), 1)
     padded = np.pad(r, half, mode="edge")
-    local = np.array([np.median(padded[i : i + 2 * half + 1]) for i in range(len(r))])
+    local = np.median(np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1), axis=-1)
     dev = r - local
     threshold = max(k_sigma * robust_sigma(dev), min_step_m)
     return _dilate(np.abs(dev) > threshold)
@@ -378,10 +378,11 @@ def _dilate(flags: np.ndarray) -> np.ndarray:
 
 def _median_jump(x: np.ndarray, at: np.ndarray, n: int) -> np.ndarray:
     """|median of x over the n grid samples from index ``at`` - median over the n before| (0 without full windows)."""
-    med = np.median(np.lib.stride_tricks.sliding_window_view(x, n, axis=0), axis=-1)
+    windows = np.lib.stride_tricks.sliding_window_view(x, n, axis=0)
     valid = (at >= n) & (at + n <= len(x))
     i = np.clip(at, n, len(x) - n)
-    return np.where(valid, np.linalg.norm(med[i] - med[i - n], axis=1), 0.0)
+    after, before = np.median(windows[i], axis=-1), np.median(windows[i - n], axis=-1)  # only the windows asked for
+    return np.where(valid, np.linalg.norm(after - before, axis=1), 0.0)
 
 
 def _bin_means(imu: ImuStream, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

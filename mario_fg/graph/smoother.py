@@ -260,7 +260,7 @@ def solve_graph(
     result = levenberg_marquardt(
         cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches, orderings=keyframe_orderings(cg.graph, values.keys())
     )
-    solution = _solution(cg, result)
+    solution = _solution(cg, result, stats["error"])
     solution.solver = {
         **stats,
         "chunk_iterations_max": chunk_iterations,
@@ -338,21 +338,22 @@ def copy_keys(values: gtsam.Values, keys, rename: dict[int, int] | None = None) 
     return out
 
 
-def _solution(cg: ClassicalGraph, values: gtsam.Values) -> GraphSolution:
+def _solution(cg: ClassicalGraph, values: gtsam.Values, final_error: float) -> GraphSolution:
+    """The keyframe states of ``values`` (the graph's error there: ``final_error``), read in batches:
+    the poses are the graph's only Pose3 states and the velocities its only 'v' vectors, both in key
+    (= keyframe) order."""
     n = len(cg.kf_t)
-    poses = [values.atPose3(X(k)) for k in range(n)]
-    p = np.array([pose.translation() for pose in poses])
-    q = wxyz_from_rotation(Rotation.from_matrix(np.array([pose.rotation().matrix() for pose in poses])))
-    v = np.array([values.atVector(V(k)) for k in range(n)])
+    P = gtsam.utilities.extractPose3(values)
+    q = wxyz_from_rotation(Rotation.from_matrix(P[:, :9].reshape(n, 3, 3)))
     biases = [values.atConstantBias(B(k)) for k in range(n)]
     return GraphSolution(
-        trajectory=Trajectory(t=cg.kf_t.copy(), p=p, q=q, v=v),
+        trajectory=Trajectory(t=cg.kf_t.copy(), p=P[:, 9:].copy(), q=q, v=gtsam.utilities.extractVectors(values, "v")),
         accel_bias=np.array([b.accelerometer() for b in biases]),
         gyro_bias=np.array([b.gyroscope() for b in biases]),
         psi0=values.atDouble(PSI0_KEY) if cg.has_mag else None,
         hard_iron=values.atVector(HARD_IRON_KEY) if cg.has_mag else None,
         baro_bias=np.array([values.atDouble(baro_bias_key(k)) for k in range(n)]) if cg.has_baro else None,
-        final_error=float(cg.graph.error(values)),
+        final_error=final_error,
     )
 
 

@@ -138,15 +138,18 @@ class PoseNetV1(nn.Module):
         self.gru_rot = nn.GRU(hidden + N_JOINTS * 3, hidden, num_layers=2, batch_first=True)
         self.head_rot = nn.Linear(hidden, N_JOINTS * 6)
 
-    def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    def forward(self, batch: dict[str, torch.Tensor], rotations: bool = True) -> dict[str, torch.Tensor]:
+        """Joint positions and (with ``rotations``) rotations; the gait cues read the positions only."""
         x = batch["pose"]
         b, _, n = x.shape
         f = self.cnn(x).transpose(1, 2)
         h, _ = self.gru_pos(f)
         pos = self.head_pos(h)
-        g, _ = self.gru_rot(torch.cat([f, pos], dim=-1))
-        rot = self.head_rot(g)
-        return {"pos": pos.reshape(b, n, N_JOINTS, 3), "rot6d": rot.reshape(b, n, N_JOINTS, 6)}
+        out = {"pos": pos.reshape(b, n, N_JOINTS, 3)}
+        if rotations:
+            g, _ = self.gru_rot(torch.cat([f, pos], dim=-1))
+            out["rot6d"] = self.head_rot(g).reshape(b, n, N_JOINTS, 6)
+        return out
 
     out_channels = N_JOINTS * 6
 

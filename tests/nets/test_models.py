@@ -62,9 +62,10 @@ def test_posenet_shapes_and_causality() -> None:
     assert not torch.allclose(out["rot6d"][:, 60:], out2["rot6d"][:, 60:])
 
 
-def test_posenet_without_rotations_gives_the_same_gait_heads() -> None:
+@pytest.mark.parametrize("arch", ["gait", "v1"])
+def test_posenet_without_rotations_gives_the_same_gait_heads(arch: str) -> None:
     torch.manual_seed(0)
-    net = build_model(ModelConfig(arch="posenet", pose_hidden=16)).eval()
+    net = build_model(ModelConfig(arch="posenet", posenet_arch=arch, pose_hidden=16)).eval()
     x = torch.randn(2, 9, 100)
     full, lean = net({"pose": x}), net({"pose": x}, rotations=False)
     assert set(full) - set(lean) == {"rot6d"}

@@ -111,7 +111,9 @@ def test_batched_factors_give_the_per_factor_iterates(seed):
     ours = solver.levenberg_marquardt(graph, values, 30, 1e-9, stats_a, batched=batches)
     ref = solver.levenberg_marquardt(graph, values, 30, 1e-9, stats_b)
     assert ours.equals(ref, 1e-9)
+    error_a, error_b = stats_a.pop("error"), stats_b.pop("error")
     assert stats_a == stats_b
+    assert error_a == pytest.approx(error_b, rel=1e-9) and error_a == pytest.approx(graph.error(ours), rel=1e-9)
     assert graph.error(ours) < 1e-2 * graph.error(values)
 
 
