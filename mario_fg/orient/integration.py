@@ -69,7 +69,9 @@ def interpolate_samples(R_kf: np.ndarray, D: np.ndarray, idx: np.ndarray) -> Rot
     fwd = R_kf[k] @ Dj
     bwd = R_kf[k + 1] @ np.swapaxes(full, 1, 2) @ Dj
     alpha = j / lengths[k]
-    rf = Rotation.from_matrix(fwd)
-    corr = (rf.inv() * Rotation.from_matrix(bwd)).as_rotvec()
-    out = rf * Rotation.from_rotvec(corr * alpha[:, None])
-    return Rotation.concatenate([out, Rotation.from_matrix(R_kf[-1])])
+    # fwd^T bwd as one matrix product and the blend on matrices: two scipy conversions from matrices
+    # instead of four (each an orthonormalisation through quaternions; the products are rotations to 1e-15)
+    corr = Rotation.from_matrix(np.swapaxes(fwd, 1, 2) @ bwd).as_rotvec()
+    out = fwd @ Rotation.from_rotvec(corr * alpha[:, None]).as_matrix()
+    return Rotation.from_matrix(np.concatenate([out, R_kf[-1:]]))
+
