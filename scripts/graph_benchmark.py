@@ -1,5 +1,8 @@
 """Speed of the classical graph: batch, ISAM2 and fixed-lag side by side on one simulated recording.
 
+The graph is the classical estimator's (``CLASSICAL``: the pedestrian model, the protections),
+with the ``--sensors`` set's analytic sensors; the start state is the true one (benchmark protocol).
+
 Reports seconds of recording per wall second (x real time), per-update latency (mean, p99)
 for the incremental smoothers, peak RSS of each run (a separate process per smoother, so
 one run's memory does not hide another's), and the ATE of each.
@@ -14,13 +17,14 @@ import json
 import multiprocessing as mp
 import resource
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from mario_fg.atomic import write_text_atomic
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
-from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.config import CLASSICAL, SENSOR_SETS
 from mario_fg.graph.incremental import solve_incremental
 from mario_fg.graph.smoother import solve_batch
 from mario_fg.sim import SimConfig, simulate_recording
@@ -29,7 +33,7 @@ from mario_fg.sim import SimConfig, simulate_recording
 def _run(args: tuple[str, str, float, int, str, float]) -> dict:
     smoother, scenario, duration, seed, sensors, lag = args
     rec = simulate_recording(SimConfig(scenario=scenario, duration=duration, seed=seed))
-    config = GraphConfig(sensors=SENSOR_SETS[sensors])
+    config = replace(CLASSICAL, sensors=SENSOR_SETS[sensors])
     t0 = time.perf_counter()
     if smoother == "batch":
         traj = solve_batch(rec, config).trajectory
