@@ -10,10 +10,10 @@ In one process, one thread, CPU seconds (``time.process_time``), best of ``--rep
   added 23.4 ms offset; both offsets are reported.
 * LM damping: a fresh sqrt(lambda) * I factor per variable per step (the former loop) vs
   ``solver.Damping`` re-weighting, per damped system, on the graph-fused TLIO +all graph.
-* batched linearisation: the graph-fused TLIO +all solve of ``pipeline.estimate`` (60 s,
-  benchmark protocol) with its custom factors in batches (``factors.batched``) vs one
-  ``CustomFactor`` callback each, from the same initial values; CPU, LM iterations and the
-  largest keyframe position difference between the two solutions.
+* batched linearisation: the global solve of ``pipeline.estimate``'s graph-fused TLIO +all graph
+  (60 s, benchmark protocol) with its custom factors in batches (``factors.batched``) vs one
+  ``CustomFactor`` callback each, both from the captured initial values of that solve; CPU, LM
+  iterations and the largest keyframe position difference between the two solutions.
 * orientation smoother on a BROAD trial: magnetometer heading factors batched vs per factor;
   CPU and BROAD RMSE of both.
 """
@@ -92,9 +92,11 @@ def clock_offset(seed: int, repeat: int) -> list[dict]:
 
 def learned_graph(seed: int, repeat: int) -> dict:
     """Damping and batched-vs-per-factor solve on the graph ``pipeline.estimate`` builds."""
+    from gtsam.symbol_shorthand import X
+
     import mario_fg.graph.smoother as smoother
-    from factors.batched import FactorBatches
     from mario_fg import solver
+    from mario_fg.graph.ordering import keyframe_orderings
     from mario_fg.pipeline import EstimatorSpec, estimate
     from mario_fg.sim import SimConfig, simulate_recording
 
@@ -110,22 +112,27 @@ def learned_graph(seed: int, repeat: int) -> dict:
 
     smoother.levenberg_marquardt = capture
 
-    def compare(rec, cg, start, config, progress=False, covariances=False):
-        batches = cg.batches
-        cpu_b, sol_b = _best(lambda: original(rec, cg, start, config, progress, covariances), 1)
-        cg.batches = FactorBatches()
-        cpu_p, sol_p = _best(lambda: original(rec, cg, start, config, progress, covariances), 1)
-        cg.batches = batches
+    def compare(rec, cg, start, config, progress=False, covariances=False, attitude=None):
+        solution = original(rec, cg, start, config, progress, covariances, attitude)
+        graph, values = captured["graph"], captured["values"]
+        orderings = keyframe_orderings(graph, values.keys())
+        runs = {}
+        for name, batched in (("batched", cg.batches), ("per_factor", None)):
+            stats: dict = {}
+            cpu, out = _best(lambda: lm(graph, values, config.max_iterations, config.rel_tol, stats, batched=batched, orderings=orderings), 1)
+            runs[name] = (cpu, out, stats)
+        n = len(cg.kf_t)
+        p_b, p_p = (np.array([runs[m][1].atPose3(X(k)).translation() for k in range(n)]) for m in ("batched", "per_factor"))
         record["solve"] = {
-            "keyframes": len(cg.kf_t),
+            "keyframes": n,
             "factors": cg.graph.size(),
-            "batched_factors": len(batches),
-            "batched_cpu_s": cpu_b,
-            "per_factor_cpu_s": cpu_p,
-            "ratio": cpu_b / cpu_p,
-            "batched_solver": sol_b.solver,
-            "per_factor_solver": sol_p.solver,
-            "max_position_difference_m": float(np.abs(sol_b.trajectory.p - sol_p.trajectory.p).max()),
+            "batched_factors": len(cg.batches),
+            "batched_cpu_s": runs["batched"][0],
+            "per_factor_cpu_s": runs["per_factor"][0],
+            "ratio": runs["batched"][0] / runs["per_factor"][0],
+            "batched_solver": runs["batched"][2],
+            "per_factor_solver": runs["per_factor"][2],
+            "max_position_difference_m": float(np.abs(p_b - p_p).max()),
         }
         print(json.dumps(record["solve"]), flush=True)
         graph, values = captured["graph"], captured["values"]
@@ -149,7 +156,7 @@ def learned_graph(seed: int, repeat: int) -> dict:
             "ratio": reweight_s / fresh_s,
         }
         print(json.dumps(record["damping"]), flush=True)
-        return sol_b
+        return solution
 
     smoother.solve_graph = compare
     rec = simulate_recording(SimConfig(duration=60.0, seed=seed))
