@@ -12,7 +12,9 @@ the same estimate, the variants interleaved (on the project's shared 2-core host
 the same code varied by 20-50 % with the host's load, which only adds time). x real time = recording seconds / CPU seconds (one core). A variant ``method:backbone:sensors:chained`` sets
 ``GraphConfig.initial_guess``, ``...:preintegration_hz=none`` any other field (side by side). Also recorded: the LM iterations, stop reason, QR fallback and
 initial guess, peak RSS of the worker, ATE and heading RMSE of every run (also in the plot),
-so that no speed-up hides an accuracy loss.
+so that no speed-up hides an accuracy loss. With ``--cli`` each run also times one ``mario-fg
+estimate`` process on the recording written to disk (CPU of the child: imports, model loading,
+reading and writing included; ``cli_cpu_s``, the least over the repeats).
 """
 
 from __future__ import annotations
@@ -20,7 +22,11 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -50,8 +56,24 @@ def parse_variant(variant: str) -> tuple[str, str, str, dict]:
     return method, backbone, sensors, overrides
 
 
-def _run(args: tuple[str, str, str, dict, float, int, str]) -> dict:
-    method, backbone, sensors, overrides, duration, seed, scenario = args
+def _cli_cpu(rec, method: str, backbone: str, sensors: str) -> float:
+    """CPU seconds (user + system) of one ``mario-fg estimate`` process on ``rec`` written to disk
+    (benchmark protocol, one thread): imports, model loading, reading and writing included."""
+    from mario_fg.data.h5format import save_recording
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rec.h5"
+        save_recording(rec, path)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cmd = [sys.executable, "-m", "mario_fg", "estimate", str(path), "--method", method, "--backbone", backbone, "--sensors", sensors,
+               "--init-from-truth", "--out", str(Path(tmp) / "est.tum")]
+        subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def _run(args: tuple[str, str, str, dict, float, int, str, bool]) -> dict:
+    method, backbone, sensors, overrides, duration, seed, scenario, cli_run = args
     single_thread()
     warnings.simplefilter("ignore")
     from dataclasses import replace
@@ -70,6 +92,7 @@ def _run(args: tuple[str, str, str, dict, float, int, str]) -> dict:
     cpu = time.process_time() - c0
     metrics = score(est.trajectory, rec)
     solver = getattr(est.solution, "solver", None) or {}
+    cli = _cli_cpu(rec, method, backbone, sensors) if cli_run and not overrides else None
     return {
         "method": method,
         "backbone": backbone,
@@ -80,6 +103,7 @@ def _run(args: tuple[str, str, str, dict, float, int, str]) -> dict:
         "seed": seed,
         "scenario": scenario,
         "cpu_s": cpu,
+        "cli_cpu_s": cli,
         "stages_cpu_s": est.cpu_timings,
         "solver": solver,
         "peak_rss_mb": peak_rss_mb(),
@@ -127,6 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="walk", help="simulated scenario (mario_fg.sim): walk (default), mixed, office, stairs")
     ap.add_argument("--repeats", type=int, default=3, help="runs of each estimate, the variants interleaved; the least CPU time (and per stage) is reported")
     ap.add_argument("--variants", nargs="+", default=["graph-fused:tlio:all", "classical:tlio:all"], help="method:backbone:sensors[:initial_guess][:FIELD=VALUE...] (GraphConfig overrides, e.g. preintegration_hz=none; default the method's config)")
+    ap.add_argument("--cli", action="store_true", help="also time each variant (without GraphConfig overrides) as a `mario-fg estimate` process on the recording written to disk")
     ap.add_argument("--out", type=Path, default=Path("results/speed_benchmark.json"))
     ap.add_argument("--plot", type=Path, default=Path("results/figures/speed_growth.png"))
     a = ap.parse_args(argv)
@@ -147,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
             for variant in a.variants:
                 method, backbone, sensors, overrides = parse_variant(variant)
                 with ctx.Pool(1) as pool:
-                    tries[variant].append(pool.map(_run, [(method, backbone, sensors, overrides, duration, a.seed, a.scenario)])[0])
+                    tries[variant].append(pool.map(_run, [(method, backbone, sensors, overrides, duration, a.seed, a.scenario, a.cli)])[0])
         for variant, rs in tries.items():
             run = least(rs)
             target = TARGETS.get((run["method"], duration))
@@ -156,7 +181,9 @@ def main(argv: list[str] | None = None) -> int:
             runs.append(run)
             print(
                 f"{variant} {duration:g} s: {run['x_real_time']:.1f}x real time ({run['cpu_s']:.1f} CPU-s, least of "
-                f"{', '.join(f'{c:.1f}' for c in run['cpu_s_repeats'])}), ATE {run['ate_m']:.2f} m, solver {run['solver']}",
+                f"{', '.join(f'{c:.1f}' for c in run['cpu_s_repeats'])})"
+                + (f", as a CLI process {run['cli_x_real_time']:.1f}x ({run['cli_cpu_s']:.1f} CPU-s)" if run["cli_cpu_s"] else "")
+                + f", ATE {run['ate_m']:.2f} m, solver {run['solver']}",
                 flush=True,
             )
         write()
@@ -169,6 +196,9 @@ def least(rs: list[dict]) -> dict:
     (``cpu_s_repeats``) and the least CPU seconds of each stage over the runs."""
     run = dict(min(rs, key=lambda r: r["cpu_s"]))
     run["cpu_s_repeats"] = [r["cpu_s"] for r in rs]
+    cli = [r["cli_cpu_s"] for r in rs if r.get("cli_cpu_s") is not None]
+    run["cli_cpu_s"], run["cli_cpu_s_repeats"] = (min(cli), cli) if cli else (None, [])
+    run["cli_x_real_time"] = run["duration_s"] / run["cli_cpu_s"] if cli else None
     run["stages_cpu_s"] = {k: min(r["stages_cpu_s"][k] for r in rs) for k in run["stages_cpu_s"]}
     run["x_real_time"] = run["duration_s"] / run["cpu_s"]
     run["stages_x_real_time"] = {k: (run["duration_s"] / v if v > 0 else None) for k, v in run["stages_cpu_s"].items()}

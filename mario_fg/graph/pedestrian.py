@@ -53,7 +53,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from gtsam.symbol_shorthand import V, X
-from scipy.signal import butter, filtfilt, find_peaks
 
 import factors
 from mario_fg.data.recording import BaroStream, ImuStream
@@ -98,6 +97,8 @@ class PedestrianSignals:
 
 def pedestrian_signals(imu: ImuStream, config: GraphConfig) -> PedestrianSignals:
     """Vertical and horizontal specific force, yaw and step times of ``imu`` (see the module docstring)."""
+    from scipy.signal import butter, filtfilt, find_peaks  # here, not at import: 0.6 s the learned graphs never need
+
     body = imu_at_body_origin(imu)
     edges = np.arange(body.t[0], body.t[-1], 1.0 / RATE_HZ)
     idx = np.clip(np.searchsorted(body.t, edges), 0, len(body.t) - 1)

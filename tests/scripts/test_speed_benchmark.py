@@ -28,3 +28,8 @@ def test_repeats_report_the_fastest_run_and_each_stage_at_its_least():
     run = least(runs)
     assert run["cpu_s"] == 2.0 and run["cpu_s_repeats"] == [3.0, 2.0] and run["x_real_time"] == 30.0
     assert run["stages_cpu_s"] == {"graph": 1.0, "solve": 0.8}
+    assert run["cli_cpu_s"] is None and run["cli_x_real_time"] is None
+    for r, cli in zip(runs, (6.0, 4.0)):
+        r["cli_cpu_s"] = cli
+    run = least(runs)
+    assert run["cli_cpu_s"] == 4.0 and run["cli_cpu_s_repeats"] == [6.0, 4.0] and run["cli_x_real_time"] == 15.0
