@@ -48,16 +48,13 @@ def covariance_noise(cov: np.ndarray, dim: int) -> gtsam.noiseModel.Base:
     it is symmetrised before use.
     """
     cov = np.asarray(cov, dtype=np.float64)
-    if cov.shape == (dim, dim) and not np.any(cov[~np.eye(dim, dtype=bool)]):
-        # the same whitening as a Gaussian model, without its checks and Cholesky (0.1 ms a factor)
-        variances = np.diagonal(cov)
-        if not (np.all(np.isfinite(variances)) and np.all(variances > 0.0)):
-            raise ValueError("covariance must be finite and positive definite")
+    matrix = cov.shape == (dim, dim)
+    if cov.shape == (dim,) or matrix and not np.any(cov[~np.eye(dim, dtype=bool)]):
+        # a diagonal matrix whitens as its variances, without a Gaussian model's checks and Cholesky (0.1 ms a factor)
+        variances = np.diagonal(cov) if matrix else cov
+        if not np.all(np.isfinite(variances)) or np.any(variances <= 0.0):
+            raise ValueError("covariance must be finite and positive definite" if matrix else f"variances must be finite and > 0, got {cov}")
         return gtsam.noiseModel.Diagonal.Variances(variances)
-    if cov.shape == (dim,):
-        if not np.all(np.isfinite(cov)) or np.any(cov <= 0.0):
-            raise ValueError(f"variances must be finite and > 0, got {cov}")
-        return gtsam.noiseModel.Diagonal.Variances(cov)
     if cov.shape != (dim, dim):
         raise ValueError(f"covariance must have shape ({dim},) or ({dim}, {dim}), got {cov.shape}")
     if not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-12 * float(np.max(np.abs(cov)))):

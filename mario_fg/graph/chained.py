@@ -179,8 +179,8 @@ def mag_globals(
     tau = cg.kf_t - cg.kf_t[0]
     span = float(tau[-1])
     n_knots = int(np.ceil(span / knot_s)) + 1 if knot_s and span > 0 else 1
-    knots = np.linspace(0.0, span, n_knots)
-    hats = _hat_weights(tau[k], knots)[:, 1:] if n_knots > 1 else np.zeros((len(k), 0))
+    hats_kf = _hat_weights(tau, np.linspace(0.0, span, n_knots))[:, 1:] if n_knots > 1 else np.zeros((len(tau), 0))
+    hats = hats_kf[k]  # each row at its keyframe's time
     w_info = W[:, 0, 0] ** 2
     k2 = DEFAULT_ROBUST_K["cauchy"] ** 2
     n_par = 4 + n_knots - 1
@@ -218,5 +218,4 @@ def mag_globals(
         lam = max(lam / 10.0, 1e-9)
         if decrease <= rel_tol * c:
             break
-    heading = _hat_weights(tau, knots)[:, 1:] @ x[4:] if n_knots > 1 else np.zeros(len(tau))
-    return MagGlobals(psi0=float(wrap_angle(x[0])), hard_iron=x[1:4], heading=heading)
+    return MagGlobals(psi0=float(wrap_angle(x[0])), hard_iron=x[1:4], heading=hats_kf @ x[4:])

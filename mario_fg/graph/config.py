@@ -53,7 +53,7 @@ class GraphConfig:
     stopped 5-min graphs early); one that reaches the cap warns, and ``GraphSolution.solver``
     reports the iterations used.
     ``preintegration_hz`` (None: every sample): the IMU sample pieces of each keyframe interval
-    are merged to about this rate before preintegration (``builder.merged_pieces``: each group's
+    are merged to about this rate before preintegration (``builder.interval_pieces``: each group's
     integral kept), a fifth of the 1-kHz calls. Each piece's specific force is turned to the piece's
     midpoint rotation first (``builder.midpoint_specific_force``; GTSAM applies it at the piece's
     start, a first-order error: noise-free 20-s walk, IMU-only, 1-kHz pieces 6.3 mm of horizontal

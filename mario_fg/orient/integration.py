@@ -74,4 +74,3 @@ def interpolate_samples(R_kf: np.ndarray, D: np.ndarray, idx: np.ndarray) -> Rot
     corr = Rotation.from_matrix(np.swapaxes(fwd, 1, 2) @ bwd).as_rotvec()
     out = fwd @ Rotation.from_rotvec(corr * alpha[:, None]).as_matrix()
     return Rotation.from_matrix(np.concatenate([out, R_kf[-1:]]))
-
