@@ -118,9 +118,11 @@ def kinematic_recording(duration: float = 20.0, seed: int = 0, noise: bool = Fal
     )
 
 
-def graph_with_true_displacements(rec: Recording, start, gt, bias_m: float = 0.0):
-    """The IMU-only (Base) graph of ``rec`` plus 1-s displacement rows from the truth ``gt`` (heading
-    frame of keyframe i, sigma 5 cm), offset by ``bias_m``: a learned graph with a known answer.
+def graph_with_true_displacements(rec: Recording, start, gt, bias_m: float = 0.0, sensors: str = "base", bias_node_s: float | None = 1.0):
+    """The graph of ``rec`` with the analytic ``sensors`` (default IMU-only, Base; IMU-bias nodes
+    every ``bias_node_s`` where the magnetometer is in, None: a bias per keyframe) plus 1-s
+    displacement rows from the truth ``gt`` (heading frame of keyframe i, sigma 5 cm), offset by
+    ``bias_m``: a learned graph with a known answer.
     Returns the graph and the true keyframe positions (n,3) and attitudes (n,3,3)."""
     from gtsam.symbol_shorthand import X
 
@@ -131,7 +133,7 @@ def graph_with_true_displacements(rec: Recording, start, gt, bias_m: float = 0.0
     from mario_fg.graph.chained import has_learned_rows
     from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 
-    cg = build_graph(rec, start, GraphConfig(sensors=SENSOR_SETS["base"]))
+    cg = build_graph(rec, start, GraphConfig(sensors=SENSOR_SETS[sensors], bias_node_s=bias_node_s))
     idx = np.searchsorted(gt.t, cg.kf_t)
     p = gt.p[idx]
     R = rotation_from_wxyz(gt.q[idx]).as_matrix()

@@ -3,9 +3,11 @@
 States at keyframes k (``keyframe_hz``, placed on primary-IMU samples): X_k (Pose3 of B in
 W), V_k (velocity in W), B_k (bias of IMU 1), and with the secondary IMU B2_k; with the
 barometer a random-walk altitude bias b_k; with the magnetometer one azimuth of magnetic
-north psi0 (the world's yaw is fixed by the prior on X_0).
+north psi0 (the world's yaw is fixed by the prior on X_0). With ``GraphConfig.bias_node_s`` and
+the magnetometer the IMU biases are states only at bias nodes, every that many seconds (:func:`bias_keyframes`).
 
-Factors: ``CombinedImuFactor`` per IMU between keyframes, on measurements moved to the body
+Factors: ``CombinedImuFactor`` per IMU between keyframes (with bias nodes: ``ImuFactor`` on the
+interval's node bias and a bias random-walk ``BetweenFactorConstantBias`` between nodes), on measurements moved to the body
 origin first (``preprocess.lever_arm``: GTSAM's ``body_P_sensor`` omits the alpha x r term);
 barometric altitude (``factors.baro_pressure_factor``, mean pressure over the keyframe
 interval); magnetometer field heading (``factors.mag_field.mag_field_heading_factor``)
@@ -53,18 +55,44 @@ def baro_bias_key(k: int) -> int:
     return gtsam.symbol("h", k)
 
 
+def bias_walk_densities(imu: ImuStream, scale: float, config: GraphConfig) -> tuple[float, float]:
+    """Random-walk densities of the accelerometer bias (m/s^2/sqrt(s)) and the gyro bias
+    (rad/s/sqrt(s)) of ``imu``: its noise spec (or defaults) x ``scale``, the accelerometer's x
+    ``config.accel_noise_factor`` more, the gyro's x ``config.gyro_bias_walk_factor``."""
+    noise = imu.noise or DEFAULT_IMU_NOISE
+    accel = scale * config.accel_noise_factor * noise.accel_bias_random_walk
+    return accel, scale * config.gyro_bias_walk_factor * noise.gyro_bias_random_walk
+
+
 def imu_params(imu: ImuStream, scale: float, config: GraphConfig) -> gtsam.PreintegrationCombinedParams:
     """Preintegration parameters (body-origin measurements): the stream's noise spec (or defaults) x ``scale``,
-    the accelerometer's x ``config.accel_noise_factor`` more, the gyro bias walk x ``config.gyro_bias_walk_factor``."""
+    the accelerometer's x ``config.accel_noise_factor`` more, the bias walks of :func:`bias_walk_densities`."""
     noise = imu.noise or DEFAULT_IMU_NOISE
     s, a = scale, scale * config.accel_noise_factor
+    accel_walk, gyro_walk = bias_walk_densities(imu, scale, config)
     p = gtsam.PreintegrationCombinedParams.MakeSharedU(GRAVITY)
     p.setGyroscopeCovariance((s * noise.gyro_noise_density) ** 2 * np.eye(3))
     p.setAccelerometerCovariance((a * noise.accel_noise_density) ** 2 * np.eye(3))
-    p.setBiasOmegaCovariance((s * config.gyro_bias_walk_factor * noise.gyro_bias_random_walk) ** 2 * np.eye(3))
-    p.setBiasAccCovariance((a * noise.accel_bias_random_walk) ** 2 * np.eye(3))
+    p.setBiasOmegaCovariance(gyro_walk**2 * np.eye(3))
+    p.setBiasAccCovariance(accel_walk**2 * np.eye(3))
     p.setIntegrationCovariance(config.integration_sigma**2 * np.eye(3))
     return p
+
+
+def uses_bias_nodes(config: GraphConfig, has_mag: bool) -> bool:
+    """Whether a graph's IMU biases are bias-node states (``config.bias_node_s``), which only a
+    graph with the magnetometer, a heading sensor, gets (``GraphConfig`` says why)."""
+    return config.bias_node_s is not None and has_mag
+
+
+def bias_keyframes(n: int, config: GraphConfig, has_mag: bool = True) -> np.ndarray:
+    """For each of ``n`` keyframes, the keyframe whose IMU-bias states (B, C) it uses: the start of
+    its bias node (every ``config.bias_node_s`` s) where :func:`uses_bias_nodes`, else itself."""
+    k = np.arange(n)
+    if not uses_bias_nodes(config, has_mag):
+        return k
+    per = max(int(round(config.bias_node_s * config.keyframe_hz)), 1)
+    return k - k % per
 
 
 def interval_pieces(t: np.ndarray, x: np.ndarray, kf_t: np.ndarray, per: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -95,10 +123,13 @@ def interval_pieces(t: np.ndarray, x: np.ndarray, kf_t: np.ndarray, per: int = 1
 
 @dataclass
 class Preintegrated:
-    """Preintegrated measurements of one IMU for every keyframe interval."""
+    """Preintegrated measurements of one IMU for every keyframe interval (combined with the bias
+    walk, or without it where the biases are bias-node states), and its bias-walk densities
+    (:func:`bias_walk_densities`)."""
 
-    pims: list[gtsam.PreintegratedCombinedMeasurements]
+    pims: list[gtsam.PreintegratedCombinedMeasurements | gtsam.PreintegratedImuMeasurements]
     params: gtsam.PreintegrationCombinedParams
+    bias_walk: tuple[float, float] = (0.0, 0.0)
 
 
 def widened_params(
@@ -131,14 +162,15 @@ def midpoint_specific_force(accel: np.ndarray, gyro: np.ndarray, dt: np.ndarray)
 
 
 def preintegrate(
-    imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig, jumps: gating.BiasJumps | None = None
+    imu: ImuStream, kf_t: np.ndarray, scale: float, config: GraphConfig, jumps: gating.BiasJumps | None = None, combined: bool = True
 ) -> Preintegrated:
     """Preintegrate ``imu`` (moved to the body origin) over each [kf_t[k], kf_t[k+1]), zero-bias linearisation.
 
     With ``config.preintegration_hz`` the sample pieces are merged to about that rate
     (:func:`interval_pieces`). With ``config.bridge_gaps`` intervals over a dropout get :func:`widened_params`, as do the
     intervals flagged in ``jumps`` (a detected gyro or accelerometer bias jump: only that
-    sensor's bias random walk is widened).
+    sensor's bias random walk is widened). Not ``combined`` (bias nodes): the measurements are
+    ``PreintegratedImuMeasurements`` and the bias walk is in :func:`bias_walk_factors`.
     """
     imu = imu_at_body_origin(imu)
     params = imu_params(imu, scale, config)
@@ -146,9 +178,11 @@ def preintegrate(
     per = max(int(round(imu.rate_hz / config.preintegration_hz)), 1) if config.preintegration_hz else 1
     none = np.zeros(len(kf_t) - 1, dtype=bool)
     gyro_jumps, accel_jumps = (none, none) if jumps is None else (jumps.gyro, jumps.accel)
+    walk = bias_walk_densities(imu, scale, config)
     if len(kf_t) < 2:
-        return Preintegrated(pims=[], params=params)
+        return Preintegrated(pims=[], params=params, bias_walk=walk)
     zero = gtsam.imuBias.ConstantBias()
+    measurements = gtsam.PreintegratedCombinedMeasurements if combined else gtsam.PreintegratedImuMeasurements
     meas, dt, ends = interval_pieces(imu.t, np.hstack([imu.accel, imu.gyro]), kf_t, per)
     accel = midpoint_specific_force(meas[:, :3], meas[:, 3:], dt)
     pims = []
@@ -156,11 +190,33 @@ def preintegrate(
         special = gaps[k] or gyro_jumps[k] or accel_jumps[k]
         dt_k = float(kf_t[k + 1] - kf_t[k])
         p = widened_params(imu, scale, config, dt_k, gaps[k], gyro_jumps[k], accel_jumps[k]) if special else params
-        pim = gtsam.PreintegratedCombinedMeasurements(p, zero)
+        pim = measurements(p, zero)
         for f, w, d in zip(accel[a:b], meas[a:b, 3:], dt[a:b]):
             pim.integrateMeasurement(f, w, float(d))
         pims.append(pim)
-    return Preintegrated(pims=pims, params=params)
+    return Preintegrated(pims=pims, params=params, bias_walk=walk)
+
+
+def bias_walk_factors(
+    bias_key, kf_t: np.ndarray, nodes: np.ndarray, walk: tuple[float, float], config: GraphConfig, jumps: gating.BiasJumps | None
+) -> list[tuple[int, gtsam.NonlinearFactor]]:
+    """(keyframe interval, factor): the bias random walk between consecutive bias nodes ``nodes``
+    (their keyframe indices) as ``BetweenFactorConstantBias`` on ``bias_key(node)``, sigma
+    density ``walk`` (accel, gyro) x sqrt(node spacing); where ``jumps`` flags an interval inside
+    a node, that sensor's walk into the next node also gets ``config.bias_jump_*_sigma``. Each
+    factor goes with the interval that ends at its later node."""
+    out = []
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        dt = float(kf_t[b] - kf_t[a])
+        accel2, gyro2 = walk[0] ** 2 * dt, walk[1] ** 2 * dt
+        if jumps is not None and jumps.accel[a:b].any():
+            accel2 += config.bias_jump_accel_sigma**2
+        if jumps is not None and jumps.gyro[a:b].any():
+            gyro2 += config.bias_jump_gyro_sigma**2
+        sigmas = np.sqrt(np.r_[[accel2] * 3, [gyro2] * 3])
+        model = gtsam.noiseModel.Diagonal.Sigmas(sigmas)
+        out.append((int(b) - 1, gtsam.BetweenFactorConstantBias(bias_key(int(a)), bias_key(int(b)), gtsam.imuBias.ConstantBias(), model)))
+    return out
 
 
 def detect_stillness(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig) -> np.ndarray:
@@ -202,6 +258,8 @@ class ClassicalGraph:
     """Fault protections that fired: counts of flagged intervals or rejected samples."""
     baro_walk: dict[int, int] = field(default_factory=dict)
     """Keyframe interval -> index of its baro-bias random-walk factor (widened by ``graph.learned``'s drift test)."""
+    bias_keyframe: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """Keyframe -> the keyframe whose IMU-bias states (B, C) it uses (:func:`bias_keyframes`)."""
     config: GraphConfig = field(default_factory=GraphConfig)
     """The configuration the graph was built with."""
     batches: FactorBatches = field(default_factory=FactorBatches)
@@ -251,6 +309,7 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
     use_baro = "baro" in config.sensors and "baro" in present
     use_mag = "mag" in config.sensors and "mag" in present
     g = gtsam.NonlinearFactorGraph()
+    combined = not uses_bias_nodes(config, use_mag)
     offset = 0.0
     imu2 = None
     jumps = jumps1 = jumps2 = None
@@ -266,16 +325,17 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
                 if config.bias_jump_attribution_window_s
                 else (jumps, jumps)
             )
-        imu2 = preintegrate(aligned, kf_t, config.imu2_noise_scale, config, jumps2)
+        imu2 = preintegrate(aligned, kf_t, config.imu2_noise_scale, config, jumps2, combined)
     cg = ClassicalGraph(
         graph=g,
         kf_t=kf_t,
-        imu1=preintegrate(rec.imu, kf_t, config.imu_noise_scale, config, jumps1),
+        imu1=preintegrate(rec.imu, kf_t, config.imu_noise_scale, config, jumps1, combined),
         imu2=imu2,
         imu2_offset_s=offset,
         has_baro=use_baro,
         has_mag=use_mag,
         config=config,
+        bias_keyframe=bias_keyframes(n, config, use_mag),
     )
     cg.interval_factors = [[] for _ in range(n - 1)]
     cg.keyframe_factors = [[] for _ in range(n)]
@@ -302,11 +362,7 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
     add(gtsam.PriorFactorConstantBias(B(0), gtsam.imuBias.ConstantBias(), bias_prior), cg.keyframe_factors[0])
     if use_imu2:
         add(gtsam.PriorFactorConstantBias(C(0), gtsam.imuBias.ConstantBias(), bias_prior), cg.keyframe_factors[0])
-    for k in range(n - 1):
-        bucket = cg.interval_factors[k]
-        add(gtsam.CombinedImuFactor(X(k), V(k), X(k + 1), V(k + 1), B(k), B(k + 1), cg.imu1.pims[k]), bucket)
-        if use_imu2:
-            add(gtsam.CombinedImuFactor(X(k), V(k), X(k + 1), V(k + 1), C(k), C(k + 1), cg.imu2.pims[k]), bucket)
+    _add_imu_factors(cg, config, jumps1, jumps2, add)
     if config.zupt:
         cg.stillness = detect_stillness(rec.imu, kf_t, config)
         for k in np.flatnonzero(cg.stillness):
@@ -358,6 +414,23 @@ def baro_without_drift(baro: BaroStream, kf_t: np.ndarray, win: PedestrianWindow
         return baro, drift, flags
     altitude = factors.isa_altitude_from_pressure(baro.pressure) - np.interp(baro.t, kf_t, drift)
     return replace(baro, pressure=altitude_to_pressure(altitude)), drift, flags
+
+
+def _add_imu_factors(cg: ClassicalGraph, config: GraphConfig, jumps1: gating.BiasJumps | None, jumps2: gating.BiasJumps | None, add) -> None:
+    """The IMU factors of every keyframe interval, one chain per IMU (B: primary, C: second IMU)."""
+    chains = [(B, cg.imu1, jumps1)] + ([(C, cg.imu2, jumps2)] if cg.imu2 is not None else [])
+    n = len(cg.kf_t)
+    nodes = uses_bias_nodes(config, cg.has_mag)
+    for key, imu, jumps in chains:
+        for k in range(n - 1):
+            if nodes:
+                factor = gtsam.ImuFactor(X(k), V(k), X(k + 1), V(k + 1), key(int(cg.bias_keyframe[k])), imu.pims[k])
+            else:
+                factor = gtsam.CombinedImuFactor(X(k), V(k), X(k + 1), V(k + 1), key(k), key(k + 1), imu.pims[k])
+            add(factor, cg.interval_factors[k])
+        if nodes:
+            for k, factor in bias_walk_factors(key, cg.kf_t, np.unique(cg.bias_keyframe), imu.bias_walk, config, jumps):
+                add(factor, cg.interval_factors[k])
 
 
 def _add_baro(baro: BaroStream, imu: ImuStream, drift: np.ndarray, cg: ClassicalGraph, config: GraphConfig, add) -> None:

@@ -264,6 +264,7 @@ class GraphConfig:
     attitude_prior_sigma_deg: float = 3.0
     attitude_prior_every_s: float = 1.0
     chunk_s: float = 5.0
+    bias_node_s: float | None = 1.0
     initial_guess: str = "chained"
     bias_prefix_s: float = 30.0
     mag_heading_knot_s: float | None = 30.0
@@ -289,5 +290,5 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0, preintegration_hz=None)
+CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0, preintegration_hz=None, bias_node_s=None)
 """The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped, every IMU sample preintegrated."""

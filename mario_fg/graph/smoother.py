@@ -40,7 +40,7 @@ HOLD_SIGMA = 1e-4
 
 @dataclass
 class GraphSolution:
-    """Keyframe trajectory, IMU biases (accel, gyro) per keyframe, and scalar states.
+    """Keyframe trajectory, primary-IMU biases (accel, gyro) per keyframe (its bias node's), and scalar states.
 
     With covariances requested: ``pose_cov`` (n, 6, 6) on each keyframe pose's tangent
     [rotation rad, translation m] (T_true = T_est Exp(xi)) and ``velocity_cov`` (n, 3, 3) in
@@ -63,27 +63,31 @@ class GraphSolution:
 
 
 def predict_keyframe(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
-    """Insert the IMU-predicted state of keyframe k + 1 from keyframe k."""
+    """Insert the IMU-predicted state of keyframe k + 1 from keyframe k (its biases, where k + 1
+    starts a bias node, at those of keyframe k's node)."""
     state = gtsam.NavState(values.atPose3(X(k)), values.atVector(V(k)))
-    bias = values.atConstantBias(B(k))
+    node, new = int(cg.bias_keyframe[k]), int(cg.bias_keyframe[k + 1]) == k + 1
+    bias = values.atConstantBias(B(node))
     pred = cg.imu1.pims[k].predict(state, bias)
     values.insert(X(k + 1), pred.pose())
     values.insert(V(k + 1), pred.velocity())
-    values.insert(B(k + 1), constant_bias=bias)
-    if cg.imu2 is not None:
-        values.insert(C(k + 1), constant_bias=values.atConstantBias(C(k)))
+    if new:
+        values.insert(B(k + 1), constant_bias=bias)
+    if cg.imu2 is not None and new:
+        values.insert(C(k + 1), constant_bias=values.atConstantBias(C(node)))
     if cg.has_baro:
         values.insert(baro_bias_key(k + 1), c=values.atDouble(baro_bias_key(k)))
 
 
 def _hold(values: gtsam.Values, cg: ClassicalGraph, k: int) -> gtsam.NonlinearFactorGraph:
-    """Tight priors keeping keyframe k (and psi0) at their current values."""
+    """Tight priors keeping keyframe k (its pose, velocity, baro bias and its node's IMU biases) at their current values."""
     g = gtsam.NonlinearFactorGraph()
+    node = int(cg.bias_keyframe[k])
     g.add(gtsam.PriorFactorPose3(X(k), values.atPose3(X(k)), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
     g.add(gtsam.PriorFactorVector(V(k), values.atVector(V(k)), gtsam.noiseModel.Isotropic.Sigma(3, HOLD_SIGMA)))
-    g.add(gtsam.PriorFactorConstantBias(B(k), values.atConstantBias(B(k)), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
+    g.add(gtsam.PriorFactorConstantBias(B(node), values.atConstantBias(B(node)), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
     if cg.imu2 is not None:
-        g.add(gtsam.PriorFactorConstantBias(C(k), values.atConstantBias(C(k)), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
+        g.add(gtsam.PriorFactorConstantBias(C(node), values.atConstantBias(C(node)), gtsam.noiseModel.Isotropic.Sigma(6, HOLD_SIGMA)))
     if cg.has_baro:
         g.add(gtsam.PriorFactorDouble(baro_bias_key(k), values.atDouble(baro_bias_key(k)), gtsam.noiseModel.Isotropic.Sigma(1, HOLD_SIGMA)))
     return g
@@ -144,7 +148,7 @@ def chained_values(
     if n_prefix < 1 or PREFIX_FRACTION_MAX * len(cg.kf_t) < n_prefix or _mag_turns_heading(cg, config):
         return values
     solved = solve_prefix(cg, values, n_prefix, config, stats)
-    bias = np.mean([solved.atConstantBias(B(k)).gyroscope() for k in range(n_prefix + 1)], axis=0)
+    bias = np.mean([solved.atConstantBias(B(int(cg.bias_keyframe[k]))).gyroscope() for k in range(n_prefix + 1)], axis=0)
     solved_R = np.stack([solved.atPose3(X(k)).rotation().matrix() for k in range(n_prefix + 1)])
     rate = heading_drift_rate(attitude[: n_prefix + 1], solved_R, cg.kf_t[: n_prefix + 1])
     tau = cg.kf_t - cg.kf_t[0]
@@ -167,7 +171,7 @@ def _chained(
     gyro_bias: np.ndarray,
     previous: gtsam.Values | None = None,
 ) -> gtsam.Values:
-    """The chained guess at keyframe attitudes ``attitude`` with every B_k at gyro bias ``gyro_bias`` (rad/s).
+    """The chained guess at keyframe attitudes ``attitude`` with every primary-IMU bias state at gyro bias ``gyro_bias`` (rad/s).
 
     ``previous``: an earlier chained guess of the same graph, whose second-IMU and baro biases are
     kept (a copy). Biases and doubles go in by keyword (``constant_bias=``, ``c=``): pybind then
@@ -190,14 +194,16 @@ def _chained(
     baro0 = values.atDouble(baro_bias_key(0)) if cg.has_baro else 0.0
     for k in range(len(cg.kf_t)):
         pose = gtsam.Pose3(gtsam.Rot3(R[k]), p[k])
+        node = cg.bias_keyframe[k] == k
         if k == 0 or previous is not None:
             values.update(X(k), pose)
             values.update(V(k), v[k])
-            if k:
+            if k and node:
                 values.update(B(k), constant_bias=bias)
             continue
-        values.insert(B(k), constant_bias=bias)
-        if cg.imu2 is not None:
+        if node:
+            values.insert(B(k), constant_bias=bias)
+        if cg.imu2 is not None and node:
             values.insert(C(k), constant_bias=zero)
         if cg.has_baro:
             values.insert(baro_bias_key(k), c=baro0)
@@ -345,7 +351,7 @@ def _solution(cg: ClassicalGraph, values: gtsam.Values, final_error: float) -> G
     n = len(cg.kf_t)
     P = gtsam.utilities.extractPose3(values)
     q = wxyz_from_rotation(Rotation.from_matrix(P[:, :9].reshape(n, 3, 3)))
-    biases = [values.atConstantBias(B(k)) for k in range(n)]
+    biases = [values.atConstantBias(B(int(k))) for k in cg.bias_keyframe]
     return GraphSolution(
         trajectory=Trajectory(t=cg.kf_t.copy(), p=P[:, 9:].copy(), q=q, v=gtsam.utilities.extractVectors(values, "v")),
         accel_bias=np.array([b.accelerometer() for b in biases]),
