@@ -67,6 +67,20 @@ class GraphConfig:
     a ``preintegration_hz=none`` variant side by side) graph-fused went 25.5x -> 30.1x real time at
     ATE 8.07 m both, classical 10.88 -> 11.24 m at more CPU (61.9 -> 71.9 s; its solve, not the
     build, dominates), so ``CLASSICAL`` keeps every sample.
+    ``bias_node_s`` (None: off; default 1 s, None in ``CLASSICAL``): in a graph with the
+    magnetometer the two IMUs' biases are states every ``bias_node_s`` seconds only
+    (``builder.bias_keyframes``): ``ImuFactor`` on the interval's node bias, a bias random walk
+    ``BetweenFactorConstantBias`` between nodes (sigma density x sqrt(spacing), widened into the next
+    node where the bias-jump test flags an interval), instead of a ``CombinedImuFactor`` bias state
+    at every 10-Hz keyframe: 12 of the 22 dimensions per keyframe gone. On fresh 300-s recordings
+    (seeds 9831-9834 x mixed / office / walk / stairs, sensor start, 56 graph-fused runs: TLIO +all
+    and +mag on all 16, AirIO / EqNIO / RoNIN +all on 8, side by side) the LM iterations were the
+    same on every run, the solve's CPU 0.75x, the whole estimate's 0.87x, the end points within
+    1.2 mm and the ATE within 0.03 %.
+    Without the magnetometer the heading drifts with the gyro bias and LM crawls along that mode
+    where the biases are held per node (dev seeds 9811-9813: Base 9 -> 53, +sec. IMU 9 -> 32, +pose
+    9 -> 52 iterations, same optimum; 0.2- and 0.5-s nodes too, a bias per keyframe does not), so
+    those graphs keep a bias per keyframe; so does the classical graph (its answers unchanged).
     ``baro_bias_rw`` (m/sqrt(s)): the simulated barometer's weather walk is 0.1 Pa/sqrt(s) =
     0.008 m/sqrt(s), its random door / HVAC steps (2 Pa at 0.3 per minute) add about
     0.012 m/sqrt(s); 0.02 covers both (0.05 let the graph move the bias by tens of metres).
