@@ -258,11 +258,13 @@ def solve_incremental(
     lag, see the module docstring); ISAM2 keeps every state and runs as one window.
     ``on_update(t)`` is called after every update with the keyframe's time (s; benchmarks
     sample memory and time there). ``start``: the first keyframe's state (default
-    :func:`initial_state` of the first window).
+    :func:`initial_state` of the first window). The incremental smoothers keep an IMU-bias state
+    per keyframe (``config.bias_node_s`` is not used): the lag and the windows' hand-over are per
+    keyframe, and a node's bias would be read by keyframes on both sides of them.
     """
     if smoother not in ("isam2", "fixed-lag"):
         raise ValueError(f"smoother must be 'isam2' or 'fixed-lag', got {smoother!r}")
-    config = config or GraphConfig()
+    config = dataclasses.replace(config or GraphConfig(), bias_node_s=None)
     source = MemoryWindows(rec) if isinstance(rec, Recording) else rec
     t_first, t_last = float(source.imu_t[0]), float(source.imu_t[-1])
     step = 1.0 / config.keyframe_hz

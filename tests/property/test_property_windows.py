@@ -65,3 +65,16 @@ def test_windowed_fixed_lag_matches_one_window():
     error = np.max(np.linalg.norm(whole.trajectory.p - truth, axis=1))
     gap = np.max(np.linalg.norm(parts.trajectory.p - whole.trajectory.p, axis=1))
     assert gap < 0.05 * error and gap < 0.05
+
+
+def test_windowed_fixed_lag_with_the_magnetometer_keeps_a_bias_per_keyframe():
+    """The default GraphConfig (IMU-bias nodes where the magnetometer is) in the windowed fixed-lag
+    smoother: a bias state per keyframe there, so windows of 1.95 / 2.0 / 2.45 s (boundaries inside
+    and at the start of a would-be node) hand over as without nodes."""
+    rec = kinematic_recording(6.0, seed=1, noise=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        whole = solve_incremental(rec, GraphConfig(sensors=SENSOR_SETS["all"]), "fixed-lag", 0.5, window_s=1e9)
+        for window_s in (1.95, 2.0, 2.45):
+            parts = solve_incremental(rec, GraphConfig(sensors=SENSOR_SETS["all"]), "fixed-lag", 0.5, window_s=window_s)
+            assert np.max(np.linalg.norm(parts.trajectory.p - whole.trajectory.p, axis=1)) < 0.05, window_s
