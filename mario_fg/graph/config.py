@@ -80,7 +80,8 @@ class GraphConfig:
     Without the magnetometer the heading drifts with the gyro bias and LM crawls along that mode
     where the biases are held per node (dev seeds 9811-9813: Base 9 -> 53, +sec. IMU 9 -> 32, +pose
     9 -> 52 iterations, same optimum; 0.2- and 0.5-s nodes too, a bias per keyframe does not), so
-    those graphs keep a bias per keyframe; so does the classical graph (its answers unchanged).
+    those graphs keep a bias per keyframe; so do the classical graph (its answers unchanged) and the
+    incremental smoothers (``graph.incremental``: their lag and window hand-over are per keyframe).
     ``baro_bias_rw`` (m/sqrt(s)): the simulated barometer's weather walk is 0.1 Pa/sqrt(s) =
     0.008 m/sqrt(s), its random door / HVAC steps (2 Pa at 0.3 per minute) add about
     0.012 m/sqrt(s); 0.02 covers both (0.05 let the graph move the bias by tens of metres).
