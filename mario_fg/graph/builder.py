@@ -170,14 +170,14 @@ def preintegrate(
     (:func:`interval_pieces`). With ``config.bridge_gaps`` intervals over a dropout get :func:`widened_params`, as do the
     intervals flagged in ``jumps`` (a detected gyro or accelerometer bias jump: only that
     sensor's bias random walk is widened). Not ``combined`` (bias nodes): the measurements are
-    ``PreintegratedImuMeasurements`` and the bias walk is in :func:`bias_walk_factors`.
+    ``PreintegratedImuMeasurements`` and the bias walk, jumps included, is in :func:`bias_walk_factors`.
     """
     imu = imu_at_body_origin(imu)
     params = imu_params(imu, scale, config)
     gaps = gating.gap_intervals(imu.t, kf_t, config.gap_factor) if config.bridge_gaps else np.zeros(len(kf_t) - 1, dtype=bool)
     per = max(int(round(imu.rate_hz / config.preintegration_hz)), 1) if config.preintegration_hz else 1
     none = np.zeros(len(kf_t) - 1, dtype=bool)
-    gyro_jumps, accel_jumps = (none, none) if jumps is None else (jumps.gyro, jumps.accel)
+    gyro_jumps, accel_jumps = (none, none) if jumps is None or not combined else (jumps.gyro, jumps.accel)
     walk = bias_walk_densities(imu, scale, config)
     if len(kf_t) < 2:
         return Preintegrated(pims=[], params=params, bias_walk=walk)

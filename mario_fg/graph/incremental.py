@@ -73,10 +73,9 @@ def _pose_velocity(estimate: gtsam.Values, k: int) -> tuple[gtsam.Pose3, np.ndar
 
 
 def _keyframe_keys(cg: ClassicalGraph, k: int) -> list[int]:
-    """Keys of the states of keyframe k (the IMU biases where k starts a bias node)."""
-    node = cg.bias_keyframe[k] == k
-    keys = [X(k), V(k)] + ([B(k)] if node else [])
-    if cg.imu2 is not None and node:
+    """Keys of the states of keyframe k."""
+    keys = [X(k), V(k), B(k)]
+    if cg.imu2 is not None:
         keys.append(C(k))
     if cg.has_baro:
         keys.append(baro_bias_key(k))
