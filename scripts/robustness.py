@@ -3,7 +3,7 @@
 Two parts, both on fresh simulated ``mixed`` recordings (seeds never tuned on):
 
 1. **False alarms**: the fault detectors (two-IMU bias-jump test, baro step test, baro drift test
-   against TLIO's vertical and against the pedestrian model's quiet windows, magnetometer field gate) on ``--fa-seeds`` fault-free recordings of ``--fa-duration`` s, and the same
+   against the pedestrian model's quiet windows, magnetometer field gate) on ``--fa-seeds`` fault-free recordings of ``--fa-duration`` s, and the same
    recordings with each detectable fault injected at the middle: what fires where.
 2. **Estimates**: for each fault (``mario_fg.sim.faults``, at the middle of the recording), the
    classical graph (+all, ``CLASSICAL``) and graph-fused TLIO (+all) through
@@ -34,9 +34,7 @@ from mario_fg.atomic import write_report
 from mario_fg.graph import gating
 from mario_fg.graph.builder import _keyframe_pressure, baro_without_drift, keyframe_times
 from mario_fg.graph.config import CLASSICAL, PROTECTIONS, GraphConfig
-from mario_fg.graph.learned import baro_drift_flags, keyframe_samples, learned_measurements, measurement_up
 from mario_fg.graph.pedestrian import pedestrian_windows
-from mario_fg.nets.features import recording_streams
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
 from mario_fg.sim import simulate_recording
@@ -97,18 +95,14 @@ def detect(job: tuple[int, float, str]) -> dict:
     jumps = gating.bias_jump_intervals(rec.imu, imu2, kf, c.bias_jump_k_sigma, c.bias_jump_min_gyro_rads, c.bias_jump_min_accel_mps2)
     alt = factors.isa_altitude_from_pressure(_keyframe_pressure(rec.baro, kf, c.keyframe_hz)[0])
     steps = gating.baro_step_intervals(kf, alt, rec.imu, c.baro_step_k_sigma, c.baro_step_min_m)
-    st = recording_streams(rec, "imu", q0=rec.ground_truth.q[0])
-    ends = keyframe_samples(kf, rec)
-    meas = learned_measurements(st, ends, "tlio-base", c.keyframe_hz)
-    drift = baro_drift_flags(kf, alt, meas, measurement_up(meas, st, ends), c)
-    classical_drift = baro_without_drift(rec.baro, kf, pedestrian_windows(rec.imu, kf, CLASSICAL), CLASSICAL)[2]
+    drift = baro_without_drift(rec.baro, kf, pedestrian_windows(rec.imu, kf, c), c)[2]
     gate = gating.mag_field_gate(rec.mag.field, rec.mag.T_B_S[:3, :3], gating.up_in_body(rec.imu, rec.mag.t), c.mag_gate_norm_tol_frac, c.mag_gate_dip_tol_deg)
     t_int = kf[:-1]
     return {
         "seed": seed, "duration_s": duration, "fault": fault,
         "gyro_jump_s": t_int[jumps.gyro].round(1).tolist(), "accel_jump_s": t_int[jumps.accel].round(1).tolist(),
         "baro_step_s": t_int[steps].round(1).tolist(),
-        "baro_drift_span_s": _span(kf, drift), "classical_drift_span_s": _span(kf, classical_drift),
+        "baro_drift_span_s": _span(kf, drift),
         "mag_rejected": int((~gate.keep).sum()), "mag_samples": int(len(gate.keep)),
         "mag_rejected_in_fault": int((~gate.keep[(rec.mag.t >= duration / 2) & (rec.mag.t < duration / 2 + 8.0)]).sum()) if fault == "mag-steel" else None,
         "peak_gyro_rads": jumps.peak_gyro_rads, "peak_accel_mps2": jumps.peak_accel_mps2,
@@ -167,12 +161,12 @@ def table(rows: list[dict], method: str, duration: float) -> list[str]:
 
 
 def fa_table(det: list[dict]) -> list[str]:
-    lines = ["| recording | gyro jump at (s) | accel jump at (s) | baro step at (s) | baro drift span (s), learned / classical | mag rejected | peak gyro / accel jump statistic |",
+    lines = ["| recording | gyro jump at (s) | accel jump at (s) | baro step at (s) | baro drift span (s) | mag rejected | peak gyro / accel jump statistic |",
              "|---|---|---|---|---|---|---|"]
     for d in sorted(det, key=lambda d: (d["fault"] != "clean", d["fault"], d["seed"])):
         fmt = lambda v: ", ".join(f"{x:g}" for x in v) or "none"  # noqa: E731
         mag = f"{d['mag_rejected']} / {d['mag_samples']}" + (f" ({d['mag_rejected_in_fault']} in the 8 s fault)" if d["mag_rejected_in_fault"] is not None else "")
-        drift = " / ".join("-".join(f"{x:g}" for x in d[k]) or "none" for k in ("baro_drift_span_s", "classical_drift_span_s"))
+        drift = "-".join(f"{x:g}" for x in d["baro_drift_span_s"]) or "none"
         lines.append(f"| {d['fault']} seed {d['seed']} | {fmt(d['gyro_jump_s'])} | {fmt(d['accel_jump_s'])} | {fmt(d['baro_step_s'])} | {drift} | {mag} | "
                      f"{d['peak_gyro_rads']:.4f} rad/s / {d['peak_accel_mps2']:.3f} m/s² |")
     return lines

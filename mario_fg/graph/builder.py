@@ -257,7 +257,7 @@ class ClassicalGraph:
     detections: dict[str, int] = field(default_factory=dict)
     """Fault protections that fired: counts of flagged intervals or rejected samples."""
     baro_walk: dict[int, int] = field(default_factory=dict)
-    """Keyframe interval -> index of its baro-bias random-walk factor (widened by ``graph.learned``'s drift test)."""
+    """Keyframe interval -> index of its baro-bias random-walk factor."""
     bias_keyframe: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     """Keyframe -> the keyframe whose IMU-bias states (B, C) it uses (:func:`bias_keyframes`)."""
     config: GraphConfig = field(default_factory=GraphConfig)
@@ -367,15 +367,16 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         cg.stillness = detect_stillness(rec.imu, kf_t, config)
         for k in np.flatnonzero(cg.stillness):
             add(factors.zero_velocity_factor(V(int(k) + 1), config.zupt_sigma), cg.interval_factors[k])
-    win = pedestrian_windows(rec.imu, kf_t, config) if config.pedestrian else None
+    drift_test = use_baro and config.baro_drift_test
+    win = pedestrian_windows(rec.imu, kf_t, config) if config.pedestrian or drift_test else None
     if use_baro:
         baro, drift = rec.baro, np.zeros(n - 1, dtype=bool)
-        if win is not None:
+        if drift_test:
             baro, _, drift = baro_without_drift(rec.baro, kf_t, win, config)
-            if config.baro_drift_test:
-                cg.detections["baro_drift_intervals"] = int(drift.sum())
+            cg.detections["baro_drift_intervals"] = int(drift.sum())
+        if config.pedestrian:
             win = with_stairs(win, kf_t, baro, config)
-    if win is not None:
+    if config.pedestrian:
         cg.detections.update(add_pedestrian_factors(cg, win, config))
     if use_baro:
         _add_baro(baro, rec.imu, drift, cg, config, add)
@@ -398,8 +399,8 @@ def _keyframe_pressure(baro: BaroStream, kf_t: np.ndarray, keyframe_hz: float) -
 
 
 def baro_without_drift(baro: BaroStream, kf_t: np.ndarray, win: PedestrianWindows, config: GraphConfig) -> tuple[BaroStream, np.ndarray, np.ndarray]:
-    """The classical graph's baro drift test (``baro_drift_test``) against the quiet windows of the
-    pedestrian model ``win``: (``baro`` with the drift removed, the drift (K,) m of apparent altitude
+    """The baro drift test (``baro_drift_test``, every graph with the barometer) against the quiet
+    windows ``win`` of the pedestrian model (primary IMU only; the model's factors need not be in the graph): (``baro`` with the drift removed, the drift (K,) m of apparent altitude
     at the keyframes ``kf_t``, the flagged keyframe intervals (K-1,)); ``gating.baro_drift_correction``."""
     flags = np.zeros(max(len(kf_t) - 1, 0), dtype=bool)
     if not (config.baro_drift_test and win.pairs):

@@ -158,30 +158,30 @@ class GraphConfig:
     * ``baro_step_test``: a keyframe-to-keyframe baro altitude jump the IMU does not explain
       (over ``baro_step_k_sigma`` robust sigmas and ``baro_step_min_m``) lets the baro bias
       jump there (random-walk sigma ``baro_step_sigma_m`` for that interval).
-    * ``baro_drift_test`` (learned graphs with a barometer): where, over ``baro_drift_window_s``,
-      the baro altitude change and the learned factors' vertical displacement differ by more
-      than ``baro_drift_min_rate_mps`` x the window (a weather front, air handling), the baro
-      bias walks with ``baro_drift_sigma_m`` (m/sqrt(s)) and the learned factors inside keep their
-      vertical: the network carries the altitude there (``graph.learned``). The learned graphs'
-      rate is 0.1 m/s: at 0.05 the test fired on clean recordings of the protocol's validation split
-      for the velocity networks (their integrated vertical strays more: largest clean rate over
-      60 s AirIO 0.081, RoNIN 0.068, TLIO 0.038, EqNIO 0.030 m/s on the 10-12 recordings of each;
-      flagged 4 of 10 AirIO and 2 of 12 RoNIN runs, up to 251 s freed) and on 4 of 40 graph-fused
-      +all cells of the test split (ATE-V up to 1.56 against 0.03 m); the simulated 300-Pa front
-      (1.7 Pa/s, 0.14 m/s) shows 0.12-0.17 m/s. ``CLASSICAL`` keeps 0.05 (its reference, below,
-      was measured there). The classical graph
-      has no learned vertical; its reference is the pedestrian model's quiet windows (no steps,
-      specific-force spread under ``ped_quiet_accel_std``: a standing or sitting head does not
-      climb). The drift rate is the weighted median of the baro slopes over the quiet runs within
-      the window (``gating.baro_drift_rate``), interpolated across walks; where it exceeds
-      ``baro_drift_min_rate_mps`` the drift is removed from the barometer before the stairs of the
-      pedestrian model and the baro factors read it (``gating.baro_drift_correction``; over walks
-      without quiet runs near, at the median baro rate of the walking seconds, most walking being
-      level), and the baro bias walks with ``baro_drift_corrected_sigma_m`` there. Freeing the bias
-      instead (``baro_drift_sigma_m``) left the IMU alone to hold the altitude, and the front's
-      apparent 0.08 m per step turned level walking into stairs with short steps (classical +all
-      with a 300-Pa front 22.84 m against 8.59 m clean on 9402 / 9403; removed: 8.71 m;
-      ``results/baro_drift_check.md``: 0 of 48 fresh clean recordings flagged, 46 of 48 fronts found).
+    * ``baro_drift_test`` (every graph with a barometer): the reference is the pedestrian model's
+      quiet windows (no steps, specific-force spread under ``ped_quiet_accel_std``: a standing or
+      sitting head does not climb; primary IMU only, whether or not the model's factors are in the
+      graph). The drift rate is the weighted median of the baro slopes over the quiet runs within
+      ``baro_drift_window_s`` (``gating.baro_drift_rate``), interpolated across walks; where it
+      exceeds ``baro_drift_min_rate_mps`` the drift is removed from the barometer before the
+      stairs of the pedestrian model and the baro factors read it (``gating.baro_drift_correction``;
+      over walks without quiet runs near, at the median baro rate of the walking seconds, most
+      walking being level), and the baro bias walks with ``baro_drift_corrected_sigma_m`` there.
+      Freeing the bias instead left the IMU alone to hold the altitude, and the front's apparent
+      0.08 m per step turned level walking into stairs with short steps (classical +all with a
+      300-Pa front 22.84 m against 8.59 m clean on 9402 / 9403; removed: 8.71 m;
+      ``results/baro_drift_check.md``: 0 of 48 fresh clean recordings flagged, 46 of 48 fronts
+      found). Level walks only follow a drift, never find one (walks can be stairs): a front
+      during a walk without pauses is not found. The learned graphs used to compare the baro
+      with the networks' integrated vertical instead (freeing the bias and keeping the network's
+      vertical inside): that fired on clean recordings for the velocity networks (AirIO's
+      vertical strays by up to 0.11 m/s over 60 s: 4 of 40 clean test-split cells, ATE-V up to
+      1.56 m; 1 of 64 fresh runs, 1.83 m, at 0.1 m/s), where the quiet windows fired on none of 32
+      fresh clean runs (9861 / 9862 x mixed / stairs / office / walk x TLIO / AirIO +all, sensor
+      start: ATE and ATE-V unchanged, neither fired) and on the 1.83-m run; with a 300-Pa front
+      on the same 16 recordings the quiet windows give mean ATE 2.47 m / ATE-V 0.66 m (largest
+      1.10 m) against 2.36 / 0.59 m (largest 1.60 m) and 6.1 against 10.6 LM iterations (without
+      the test ATE-V is ~19 m, ``results/robustness.md``).
     * ``bias_jump_test`` (with the second IMU): a jump of the two IMUs' gyro or accelerometer bias
       difference lets that sensor's bias jump in that interval (sigmas ``bias_jump_gyro_sigma``
       rad/s, ``bias_jump_accel_sigma`` m/s^2); floors ``bias_jump_min_*``; not within 2 s of a
@@ -241,8 +241,7 @@ class GraphConfig:
     baro_step_sigma_m: float = 5.0
     baro_drift_test: bool = True
     baro_drift_window_s: float = 60.0
-    baro_drift_min_rate_mps: float = 0.1
-    baro_drift_sigma_m: float = 0.5
+    baro_drift_min_rate_mps: float = 0.05
     baro_drift_corrected_sigma_m: float = 0.05
     bias_jump_test: bool = True
     bias_jump_k_sigma: float = 6.0
@@ -313,6 +312,6 @@ PROTECTIONS: dict[str, dict] = {
 
 
 CLASSICAL = GraphConfig(
-    rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0, preintegration_hz=None, bias_node_s=None, baro_drift_min_rate_mps=0.05
+    rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0, preintegration_hz=None, bias_node_s=None
 )
 """The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped, every IMU sample preintegrated."""

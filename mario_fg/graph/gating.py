@@ -11,11 +11,10 @@ All run before the solve, from the raw streams, so they cost a few vectorised pa
   the IMU's vertical displacement (specific force along the local up, its 1 s mean removed,
   integrated twice) are locally constant for any head motion; an increment far (robust
   k-sigma) from its neighbours' median is a pressure step (door, HVAC) not a movement.
-* Barometer (``baro_drift_intervals``): over any ``window_s`` the barometric altitude change
-  minus that of an independent vertical reference (the learned factors' vertical displacement,
-  about +-1.5 m per minute on simulated walks; or no motion in the pedestrian model's still
-  windows) is the baro bias change plus the reference's error; a rate over ``min_rate_mps``
-  is a pressure drift no head motion explains (a weather front, building air handling).
+* Barometer (``baro_drift_correction``): over ``window_s`` the baro altitude's slope over the
+  quiet runs of the pedestrian model (no steps, a still head: it does not climb) is a pressure
+  drift no head motion explains (a weather front, building air handling) where it exceeds
+  ``min_rate_mps``; it is removed from the barometer before any factor reads it.
 * IMU (``bias_jump_intervals``): with two IMUs on one rigid body the difference of their
   body-frame angular rates (rad/s) and body-origin specific forces (m/s^2) is the bias
   difference plus their relative scale / misalignment times the motion (fitted over the
@@ -193,42 +192,6 @@ def baro_step_intervals(
     dev = r - local
     threshold = max(k_sigma * robust_sigma(dev), min_step_m)
     return _dilate(np.abs(dev) > threshold)
-
-
-def baro_drift_intervals(
-    kf_t: np.ndarray,
-    altitude: np.ndarray,
-    reference: np.ndarray,
-    measured: np.ndarray,
-    window_s: float,
-    min_rate_mps: float,
-    min_coverage: float = 0.5,
-) -> np.ndarray:
-    """Boolean per keyframe interval: inside a window of ``window_s`` (s) over which the
-    barometric altitude (m, at the keyframes) rises or falls faster than an independent vertical
-    ``reference`` (m, at the keyframes) by more than ``min_rate_mps``. Only the ``measured``
-    intervals (where the reference is known) count, and a window is tested when they cover at
-    least ``min_coverage`` of it."""
-    n = len(kf_t)
-    flags = np.zeros(max(n - 1, 0), dtype=bool)
-    if n < 2:
-        return flags
-    end = np.searchsorted(kf_t, kf_t + window_s)
-    start = np.flatnonzero(end < n)
-    if not len(start):
-        return flags
-    end = end[start]
-    dt = np.diff(kf_t)
-    seen = np.concatenate([[0.0], np.cumsum(np.where(measured, dt, 0.0))])
-    gap = np.concatenate([[0.0], np.cumsum(np.where(measured, np.diff(altitude - reference), 0.0))])
-    time = seen[end] - seen[start]
-    enough = time >= min_coverage * (kf_t[end] - kf_t[start])
-    rate = (gap[end] - gap[start]) / np.maximum(time, 1e-9)
-    bad = enough & (np.abs(rate) > min_rate_mps)
-    marks = np.zeros(n, dtype=int)
-    np.add.at(marks, start[bad], 1)
-    np.add.at(marks, end[bad], -1)
-    return np.cumsum(marks)[:-1] > 0
 
 
 MIN_AGREEING_RUNS = 3

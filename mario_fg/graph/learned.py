@@ -38,9 +38,7 @@ from mario_fg.data.resample import common_span
 from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import NavState
 from mario_fg.geometry import heading, rot_z
-from mario_fg.graph import gating
-from mario_fg.graph.builder import ClassicalGraph, baro_bias_key
-from mario_fg.graph.config import GraphConfig
+from mario_fg.graph.builder import ClassicalGraph
 from mario_fg.nets.features import AIRIO_STEP, RATE_HZ, Streams, recording_streams
 from mario_fg.nets.inference import AIRIO_OUTPUTS, WINDOW, run_windows
 from mario_fg.nets.registry import WEIGHTS_DIR, load_checkpoint, load_model
@@ -244,74 +242,13 @@ def add_learned_factors(
     With the barometer in the graph (``cg.learned_vertical`` False) the measurements' vertical
     component is left to it (:func:`without_vertical`): the networks' vertical is biased (about
     -2.5 cm per 1 s window on simulated walks) and, many factors against one baro stream, it
-    moved the baro bias instead of the altitude. Except where the baro drifts away from the
-    networks' vertical (:func:`protect_baro_drift`).
+    moved the baro bias instead of the altitude. A pressure drift (weather front) is taken out of
+    the barometer before its factors read it (``graph.builder.baro_without_drift``).
     """
     st = network_streams(rec, start) if st is None else st
     ends = keyframe_samples(cg.kf_t, rec)
     meas = learned_measurements(st, ends, model_name, keyframe_hz)
     if not cg.learned_vertical and meas.pairs:
-        up = measurement_up(meas, st, ends)
-        keep = protect_baro_drift(cg, meas, up)
-        meas.cov = np.where(keep[:, None, None], meas.cov, without_vertical(meas.cov, up))
+        meas.cov = without_vertical(meas.cov, measurement_up(meas, st, ends))
     return add_measurements(cg, meas, load_calibration(model_name, calibration_file).variance_scale(keyframe_hz))
 
-
-def measurement_spans(meas: LearnedMeasurements) -> tuple[np.ndarray, np.ndarray]:
-    """The keyframe intervals lo..hi-1 each measurement speaks for: its pair (i, j) for
-    displacements, the interval ending at keyframe j for velocities (none for j = 0)."""
-    pairs = np.array(meas.pairs, dtype=int).reshape(-1, 2)
-    if meas.kind == "displacement":
-        return pairs[:, 0], pairs[:, 1]
-    return np.maximum(pairs[:, 1] - 1, 0), pairs[:, 1]
-
-
-def vertical_reference(meas: LearnedMeasurements, up: np.ndarray, kf_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The learned measurements' vertical track (m, at the keyframes, 0 at the first) and which
-    keyframe intervals it covers: each interval's vertical rate (m/s) is the mean over the
-    displacements spanning it (displacement / its span), or the vertical velocity at its end
-    keyframe (velocity kinds); ``up`` (K,3) is the world vertical in each measurement's frame."""
-    n = len(kf_t)
-    vz = np.einsum("ki,ki->k", meas.mean, up / np.linalg.norm(up, axis=1, keepdims=True))
-    lo, hi = measurement_spans(meas)
-    ok = hi > lo
-    lo, hi, vz = lo[ok], hi[ok], vz[ok]
-    rate = vz / (kf_t[hi] - kf_t[lo]) if meas.kind == "displacement" else vz
-    sums, counts = np.zeros(n), np.zeros(n)
-    np.add.at(sums, lo, rate)
-    np.add.at(sums, hi, -rate)
-    np.add.at(counts, lo, 1.0)
-    np.add.at(counts, hi, -1.0)
-    sums, counts = np.cumsum(sums)[:-1], np.cumsum(counts)[:-1]
-    measured = counts > 0.5
-    mean_rate = np.where(measured, sums / np.maximum(counts, 1.0), 0.0)
-    return np.concatenate([[0.0], np.cumsum(mean_rate * np.diff(kf_t))]), measured
-
-
-def baro_drift_flags(kf_t: np.ndarray, altitude: np.ndarray, meas: LearnedMeasurements, up: np.ndarray, config: GraphConfig) -> np.ndarray:
-    """Boolean per keyframe interval: the baro altitude (m, at the keyframes ``kf_t``) drifts away
-    from the learned vertical of ``meas`` (``gating.baro_drift_intervals`` with ``config``'s window and rate)."""
-    reference, measured = vertical_reference(meas, up, kf_t)
-    return gating.baro_drift_intervals(kf_t, altitude, reference, measured, config.baro_drift_window_s, config.baro_drift_min_rate_mps)
-
-
-def protect_baro_drift(cg: ClassicalGraph, meas: LearnedMeasurements, up: np.ndarray) -> np.ndarray:
-    """The baro drift test (``GraphConfig.baro_drift_test``, :func:`baro_drift_flags`) against
-    the learned vertical: flagged intervals get the baro-bias random walk
-    ``baro_drift_sigma_m`` (m/sqrt(s); wider step-test walks are kept) and the measurements that
-    lie inside flagged intervals keep their vertical. Returns that keep mask (K,)."""
-    c = cg.config
-    keep = np.zeros(len(meas.pairs), dtype=bool)
-    if not (c.baro_drift_test and cg.has_baro and cg.baro_altitude is not None and meas.pairs):
-        return keep
-    kf_t = cg.kf_t
-    flags = baro_drift_flags(kf_t, cg.baro_altitude, meas, up, c)
-    cg.detections["baro_drift_intervals"] = int(flags.sum())
-    for k in np.flatnonzero(flags):
-        index = cg.baro_walk.get(int(k))
-        dt = float(kf_t[k + 1] - kf_t[k])
-        if index is not None and cg.graph.at(index).noiseModel().sigmas()[0] < c.baro_drift_sigma_m * np.sqrt(dt):
-            cg.graph.replace(index, factors.random_walk_factor(baro_bias_key(int(k)), baro_bias_key(int(k) + 1), c.baro_drift_sigma_m, dt))
-    lo, hi = measurement_spans(meas)
-    inside = np.concatenate([[0], np.cumsum(flags)])
-    return (hi > lo) & (inside[hi] - inside[lo] == hi - lo)

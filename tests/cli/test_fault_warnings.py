@@ -10,7 +10,7 @@ from mario_fg.cli import main
 @pytest.mark.parametrize("fault", [None, "weather-front:t_start_s=10,duration_s=60,delta_pa=-300"])
 def test_estimate_names_the_baro_drift_protection_on_a_weather_front_only(tmp_path, capsys, fault):
     rec = tmp_path / "rec.h5"
-    args = ["simulate", "--duration", "80", "--seed", "5", "--scenario", "walk", "--out", str(rec)]
+    args = ["simulate", "--duration", "80", "--seed", "5", "--scenario", "office", "--out", str(rec)]
     assert main(args + (["--fault", fault] if fault else [])) == 0
     capsys.readouterr()
     assert main(["estimate", str(rec), "--method", "graph-fused", "--backbone", "tlio", "--sensors", "all", "--out", str(tmp_path / "e.tum"), "--quiet"]) == 0

@@ -27,8 +27,6 @@ from mario_fg.graph.learned import (
     load_calibration,
     nees,
     network_streams,
-    protect_baro_drift,
-    vertical_reference,
     without_vertical,
 )
 from mario_fg.graph.smoother import solve_graph
@@ -137,38 +135,45 @@ def test_the_graph_with_a_barometer_leaves_the_learned_vertical_to_it(short):
     assert not with_baro.learned_vertical and kept.learned_vertical and build_graph(rec, start, CONFIG).learned_vertical
 
 
-def test_vertical_reference_averages_overlapping_displacements_and_integrates_velocities():
-    kf = np.arange(6) * 0.5
-    up = np.tile([0.0, 0.0, 1.0], (3, 1))
-    disp = LearnedMeasurements("displacement", [(0, 2), (1, 3), (3, 5)], np.array([[0, 0, 1.0], [0, 0, 2.0], [0, 0, -1.0]]), np.zeros((3, 3, 3)), np.zeros((3, 3)))
-    z, measured = vertical_reference(disp, up, kf)
-    # rates: (0,2) 1 m/s, (1,3) 2 m/s, (3,5) -1 m/s; interval 1 is the mean of the first two
-    assert np.allclose(np.diff(z) / 0.5, [1.0, 1.5, 2.0, -1.0, -1.0])
-    assert measured.all()
-    vel = LearnedMeasurements("body_velocity", [(2, 2), (3, 3)], np.array([[0.0, 0.0, 0.4], [0.3, 0.0, 0.0]]), np.zeros((2, 3, 3)), np.zeros((2, 3)))
-    up_body = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # the world vertical in each body frame
-    z, measured = vertical_reference(vel, up_body, kf)
-    assert np.allclose(z, [0.0, 0.0, 0.2, 0.35, 0.35, 0.35]) and measured.tolist() == [False, True, True, False, False]
-
-
-def test_baro_drift_protection_frees_the_baro_bias_and_keeps_the_learned_vertical_where_the_baro_drifts():
-    from mario_fg.sim.config import SimConfig
+@pytest.fixture(scope="module")
+def front_office():
+    """90 s of office work (sits: quiet windows) with a -300 Pa front from 10 s to 80 s, and without."""
     from mario_fg.sim import simulate_recording
+    from mario_fg.sim.config import SimConfig
     from mario_fg.sim.faults import WeatherFront
 
-    rec = simulate_recording(SimConfig(duration=40.0, seed=3, scenario="walk", faults=[WeatherFront(t_start_s=15.0, duration_s=15.0, delta_pa=-150.0)]))
-    config = GraphConfig(sensors=SENSOR_SETS["baro"], baro_drift_window_s=5.0)
-    cg = build_graph(rec, initial_state(rec), config)
-    n = len(cg.kf_t)
-    pairs = [(k, k + 10) for k in range(n - 10)]
-    flat = LearnedMeasurements("displacement", pairs, np.zeros((len(pairs), 3)), np.tile(np.eye(3), (len(pairs), 1, 1)), np.zeros((len(pairs), 3)))
-    keep = protect_baro_drift(cg, flat, np.tile([0.0, 0.0, 1.0], (len(pairs), 1)))
+    rec = simulate_recording(SimConfig(duration=90.0, seed=2, scenario="office", faults=[WeatherFront(t_start_s=10.0, duration_s=70.0, delta_pa=-300.0)]))
+    clean = simulate_recording(SimConfig(duration=90.0, seed=2, scenario="office"))
+    return rec, initial_state(rec), clean
+
+
+def _baro_walk_density(cg) -> np.ndarray:
+    """The baro-bias random-walk density (m/sqrt(s)) of each keyframe interval."""
+    return np.array([cg.graph.at(cg.baro_walk[k]).noiseModel().sigmas()[0] / np.sqrt(cg.kf_t[k + 1] - cg.kf_t[k]) for k in range(len(cg.kf_t) - 1)])
+
+
+def test_a_learned_graph_takes_a_drift_the_quiet_windows_show_out_of_the_barometer(front_office):
+    rec, start, clean = front_office
+    config = GraphConfig(sensors=SENSOR_SETS["baro"])
+    cg = build_graph(rec, start, config)
+    walk = _baro_walk_density(cg)
+    flags = np.isclose(walk, config.baro_drift_corrected_sigma_m) & ~np.isclose(walk, config.baro_bias_rw)
+    assert cg.detections["baro_drift_intervals"] == int(flags.sum()) > 0
     t = cg.kf_t[:-1]
-    sigma = np.array([cg.graph.at(cg.baro_walk[k]).noiseModel().sigmas()[0] / np.sqrt(cg.kf_t[k + 1] - cg.kf_t[k]) for k in range(n - 1)])
-    assert np.allclose(sigma[(t > 17.0) & (t < 28.0)], config.baro_drift_sigma_m)
-    assert np.allclose(sigma[(t < 9.0) | (t > 36.0)], config.baro_bias_rw)
-    assert cg.detections["baro_drift_intervals"] == int((sigma > config.baro_bias_rw).sum())
-    first = np.array([i for i, _ in pairs])
-    assert keep[(cg.kf_t[first] > 17.0) & (cg.kf_t[first] < 26.0)].all() and not keep[cg.kf_t[first] < 8.0].any()
-    off = build_graph(rec, initial_state(rec), config.without_protection("baro_drift"))
-    assert not protect_baro_drift(off, flat, np.tile([0.0, 0.0, 1.0], (len(pairs), 1))).any() and "baro_drift_intervals" not in off.detections
+    assert flags[(t > 10.0) & (t < 80.0)].mean() > 0.5
+    # the baro factors read the barometer with the drift removed: the altitude they hold moves far less than the front's ~25 m
+    truth = np.interp(cg.kf_t, rec.ground_truth.t, rec.ground_truth.p[:, 2])
+    assert np.abs(cg.baro_altitude - cg.baro_altitude[0] - (truth - truth[0])).max() < 3.0
+    plain = build_graph(rec, start, config.without_protection("baro_drift"))
+    assert np.abs(plain.baro_altitude - plain.baro_altitude[0] - (truth - truth[0])).max() > 15.0
+    assert "baro_drift_intervals" not in plain.detections
+    assert build_graph(clean, start, config).detections["baro_drift_intervals"] == 0
+
+
+def test_the_drift_test_reads_the_primary_imu_and_the_barometer_only(front_office):
+    rec, start, _ = front_office
+    config = GraphConfig(sensors=SENSOR_SETS["all"])
+    scrambled = replace(rec, mag=replace(rec.mag, field=rec.mag.field[::-1].copy()), imu2=replace(rec.imu2, gyro=-rec.imu2.gyro))
+    built, blind = build_graph(rec, start, config), build_graph(scrambled, start, config)
+    assert built.detections["baro_drift_intervals"] == blind.detections["baro_drift_intervals"] > 0
+    np.testing.assert_array_equal(built.baro_altitude, blind.baro_altitude)

@@ -130,21 +130,6 @@ def test_clock_alignment_needs_the_wider_search_for_tens_of_ms():
     assert estimate_time_offset(rec.imu, rec.imu2) == 0.0
 
 
-def test_baro_drift_test_flags_the_windows_of_a_ramp_the_reference_does_not_show():
-    kf = np.arange(0.0, 300.0, 0.1)
-    climb = np.clip(kf - 100.0, 0.0, 20.0) * 0.2  # a real 4 m climb at 0.2 m/s, seen by both
-    rng = np.random.default_rng(0)
-    reference = climb + 0.01 * kf + rng.normal(0.0, 0.05, len(kf))  # the network's 1 cm/s vertical bias and noise
-    measured = np.ones(len(kf) - 1, dtype=bool)
-    assert not gating.baro_drift_intervals(kf, climb, reference, measured, 60.0, 0.05).any()
-    front = -np.clip(kf - 150.0, 0.0, 60.0) * 0.14  # apparent climb of a 1.7 Pa/s front from 150 s to 210 s
-    flags = gating.baro_drift_intervals(kf, climb + front, reference, measured, 60.0, 0.05)
-    t = kf[:-1]
-    assert flags[(t > 160.0) & (t < 200.0)].all()
-    assert not flags[(t < 100.0) | (t > 260.0)].any()
-    assert not gating.baro_drift_intervals(kf, climb + front, reference, np.zeros_like(measured), 60.0, 0.05).any()
-
-
 def _office_day(front_rate: float):
     """5 min alternating 20-s sits (quiet) and 20-s walks, one walk up 3 m of stairs, a later one
     down again; baro altitude = head height + a front of ``front_rate`` m/s from 50 to 230 s + noise."""
