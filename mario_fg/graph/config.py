@@ -99,7 +99,12 @@ class GraphConfig:
 
     ``initial_guess``: where a learned graph's solve starts, ``chained`` (default: the network's
     trajectory chained at the attitude estimate, ``graph.chained``) or ``chunks`` (chunk-wise
-    solves of ``chunk_s``, ``graph.smoother``; the classical graph always starts from chunks).
+    solves of ``chunk_s``, ``graph.smoother``). The classical graph has no attitude estimate and
+    starts from the chunks; with ``chained`` their positions and velocities are chained again
+    from the pedestrian model's steps at the chunks' attitudes (``smoother.chained_positions``):
+    on the protocol's 20 test recordings classical +all LM 46.5 -> 10.7 iterations, CPU 52.0 ->
+    15.8 s, ATE 5.06 -> 4.96 m (the chunks' positions drift from chunk to chunk: the global solve
+    had removed that at a few metres per step).
     Solved to 1e-6, both reach the same answer where both converge (51 graph-fused cells of the
     protocol ablation compared: ATE within a few per cent per recording), chained at 2-10x less CPU,
     and the chunks put psi0 in a wrong basin on one (AirIO +all subj016: 68979 m at the

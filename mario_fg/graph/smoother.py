@@ -253,14 +253,19 @@ def solve_graph(
 
     The values start from the chained guess (:func:`chained_values`) when ``config.initial_guess``
     is ``chained``, the keyframe attitudes ``attitude`` (n,3,3) R_W_B of the attitude estimate are
-    given and the graph has learned factors; else chunk by chunk (:func:`chunked_values`).
+    given and the graph has learned factors; else chunk by chunk (:func:`chunked_values`), and
+    with ``chained`` and rows to chain (the pedestrian model's steps) the chunks' positions and
+    velocities are then chained again at the chunks' attitudes (:func:`chained_positions`).
     """
     chained = config.initial_guess == "chained" and attitude is not None and has_learned_rows(cg)
+    rechained = config.initial_guess == "chained" and not chained and has_learned_rows(cg)
     prefix: dict = {"iterations": 0}
     if chained:
         values, chunk_iterations = chained_values(rec, cg, start, config, attitude, prefix), 0
     else:
         values, chunk_iterations = chunked_values(rec, cg, start, config, progress)
+        if rechained:
+            values = chained_positions(cg, values, start, config)
         weight_mag_by_place(cg, np.array([values.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
     stats: dict = {}
     result = levenberg_marquardt(
@@ -271,7 +276,7 @@ def solve_graph(
         **stats,
         "chunk_iterations_max": chunk_iterations,
         "prefix_iterations": prefix["iterations"],
-        "initial_guess": "chained" if chained else "chunks",
+        "initial_guess": "chained" if chained else "chunks, positions chained" if rechained else "chunks",
     }
     if stats["stop"] == "max_iterations":
         warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {config.rel_tol:g}", stacklevel=2)
@@ -281,6 +286,30 @@ def solve_graph(
         solution.pose_cov = np.stack([cov[X(k)] for k in range(n)])
         solution.velocity_cov = np.stack([cov[V(k)] for k in range(n)])
     return solution
+
+
+def chained_positions(cg: ClassicalGraph, values: gtsam.Values, start: NavState, config: GraphConfig) -> gtsam.Values:
+    """``values`` with every keyframe position and velocity chained (``chained.chained_states``) at
+    the keyframe attitudes of ``values`` (a copy): attitudes, IMU biases, psi0 and the hard iron kept,
+    the baro biases reset to the first keyframe's (the chained heights follow the baro from there).
+
+    Chunk solves get each chunk's attitude right from the gyro and the magnetometer, but their
+    positions drift from chunk to chunk (on a 300-s walk 523 m off the truth at the end, against
+    16 m once solved), a long-range error the global solve then removed at a few metres per LM
+    step (88 iterations); chained at the chunks' attitudes the same guess was 23 m off and the
+    solve took 4 (docs/graph.md)."""
+    n = len(cg.kf_t)
+    attitude = np.stack([values.atPose3(X(k)).rotation().matrix() for k in range(n)])
+    vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
+    p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
+    out = gtsam.Values(values)
+    baro0 = values.atDouble(baro_bias_key(0)) if cg.has_baro else 0.0
+    for k in range(n):
+        out.update(X(k), gtsam.Pose3(gtsam.Rot3(attitude[k]), p[k]))
+        out.update(V(k), v[k])
+        if cg.has_baro:
+            out.update(baro_bias_key(k), c=baro0)
+    return out
 
 
 def chunked_values(
