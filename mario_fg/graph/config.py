@@ -103,7 +103,7 @@ class GraphConfig:
     starts from the chunks; with ``chained`` their positions and velocities are chained again
     from the pedestrian model's steps at the chunks' attitudes (``smoother.chained_positions``):
     on the protocol's 20 test recordings classical +all LM 46.5 -> 10.7 iterations, CPU 52.0 ->
-    15.8 s, ATE 5.06 -> 4.96 m (the chunks' positions drift from chunk to chunk: the global solve
+    15.0 s, ATE 5.06 -> 4.96 m (the chunks' positions drift from chunk to chunk: the global solve
     had removed that at a few metres per step).
     Solved to 1e-6, both reach the same answer where both converge (51 graph-fused cells of the
     protocol ablation compared: ATE within a few per cent per recording), chained at 2-10x less CPU,
