@@ -12,13 +12,14 @@ What a run reads (docs/architecture.md):
   (``estimate.strapdown.static_alignment``: levelled, origin, zero velocity with an honest
   sigma). ``init_from_truth`` is the benchmark protocol (the official code's): the start state
   is the true one; the truth is then dropped before anything else runs.
-* attitude of the networks' inputs (``attitude``, default ``auto``): the IMU + magnetometer
-  orientation smoother when the network itself reads the magnetometer (a fused network of a set
-  with ``mag``), else the primary IMU alone (gyro integration with the tilt held by the
-  accelerometer, ``nets.features.imu_attitude``); graph-fused's Base network always gets the
-  latter, the magnetometer enters its graph as the heading factor. On the
-  protocol test split that beat plain gyro integration for the Base networks
-  (``scripts/attitude_sources.py``, ``results/attitude_sources.md``).
+* attitude of the networks' inputs (``attitude``, default ``auto``): the primary IMU alone (gyro
+  integration with the tilt held by the accelerometer, ``nets.features.imu_attitude``) for every
+  network; a fused network that reads the magnetometer gets it as its input (the heading change
+  within its window), a graph through its factors. On the protocol test split that beat plain
+  gyro integration for the Base networks (``scripts/attitude_sources.py``,
+  ``results/attitude_sources.md``). The orientation smoother (``orient``, selectable) was the
+  default for networks that read the magnetometer until the validation split showed it breaking
+  network-fused +All on an office recording (:func:`attitude_source`).
 
 Methods: ``strapdown``; ``classical`` (IMU preintegration + the set's analytic factors);
 ``network`` (the shipped ``{backbone}-{sensors}`` network integrated, the paper's way);
@@ -56,8 +57,8 @@ LEARNED_GRAPHS: dict[str, tuple[bool, bool]] = {
 BACKBONES: tuple[str, ...] = ("tlio", "airio", "ronin", "eqnio")
 SMOOTHERS: tuple[str, ...] = ("batch", "isam2", "fixed-lag")
 ATTITUDES: tuple[str, ...] = ("auto", "orient", "imu", "gyro")
-"""The networks' test-time attitude: ``auto`` (``orient`` when the network reads the magnetometer,
-else ``imu``), ``orient`` (IMU + magnetometer smoother), ``imu`` (gyro + accelerometer), ``gyro``."""
+"""The networks' test-time attitude: ``auto`` (``imu``), ``orient`` (IMU + magnetometer smoother),
+``imu`` (gyro + accelerometer), ``gyro``."""
 STRAPDOWN_OUTPUT_HZ = 200.0
 
 
@@ -209,18 +210,18 @@ def _shipped(name: str, spec: EstimatorSpec) -> str:
     return name
 
 
-def attitude_source(rec: Recording, spec: EstimatorSpec) -> str:
-    """The networks' test-time attitude for the sensor view ``rec`` (see :data:`ATTITUDES`).
+def attitude_source(spec: EstimatorSpec) -> str:
+    """The networks' test-time attitude (see :data:`ATTITUDES`): ``spec.attitude``, ``auto`` being
+    the primary-IMU attitude ``imu`` for every network.
 
-    ``auto``: the orientation smoother only when the network itself reads the magnetometer (a fused
-    network of a set with ``mag``); the Base network of graph-fused gets the primary-IMU attitude it
-    was calibrated on, and the magnetometer reaches its graph through the heading factor. Feeding it
-    the smoother's attitude broke graph-fused +All on a held-out office recording (RoNIN 2.8 ->
-    47.9 m, AirIO 2.3 -> 55.7 m; +mag alone 150 m, 2.7 m on ``imu``): the smoother's tilt while
-    sitting leaks gravity into the network's inputs."""
-    if spec.attitude != "auto":
-        return spec.attitude
-    return "orient" if rec.mag is not None and spec.network_sees_sensors() else "imu"
+    The orientation smoother's attitude (``orient``) tilts while a head sits still and leaks
+    gravity into the networks' inputs. It broke graph-fused +All fed to the Base network on a
+    held-out office recording (RoNIN 2.8 -> 47.9 m, AirIO 2.3 -> 55.7 m; +mag alone 150 m, 2.7 m
+    on ``imu``), and network-fused +All, where it was the default for the networks that read the
+    magnetometer: on the protocol's validation split (12 recordings, benchmark protocol) office
+    subj019 RoNIN 128.9 m and AirIO 147.2 m against 1.6 / 2.6 m on ``imu``, the other 11
+    recordings alike (mean ATE RoNIN 6.26 vs 6.13 m, AirIO 7.65 vs 7.55 m)."""
+    return "imu" if spec.attitude == "auto" else spec.attitude
 
 
 class Stages:
@@ -305,7 +306,7 @@ def estimate(recording: Recording, spec: EstimatorSpec, progress: bool = False) 
         from mario_fg.nets.inference import network_trajectory
 
         with stage("network"), network_threads(spec):
-            traj = network_trajectory(rec, _shipped(spec.network_name(), spec), attitude_source(rec, spec), start)
+            traj = network_trajectory(rec, _shipped(spec.network_name(), spec), attitude_source(spec), start)
         return stage.result(traj, spec, start)
     if spec.method == "classical" and spec.smoother != "batch":
         from mario_fg.graph.incremental import solve_incremental
@@ -336,7 +337,7 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
         from mario_fg.nets.features import recording_streams
 
         with stage("streams"):
-            source = attitude_source(rec, spec)
+            source = attitude_source(spec)
             streams = recording_streams(rec, source, q0=start.q)
             if source == "orient":  # the AHRS priors' attitude; its heading does not drift with the gyro bias: no prefix
                 attitude = streams.R

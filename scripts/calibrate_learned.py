@@ -6,8 +6,7 @@ Data: the shipped models' data (``mario_fg.train.config.SHIPPED_DATA``: the benc
 ``mario_fg.sim.benchmark.PROTOCOL``); validation subjects only (never the test split): every second
 validation recording for the fit (``--recordings``), the other ones for the overlap selection
 (``--select``). Network inputs on the attitude the pipeline gives the model's own sensor set
-(``mario_fg.pipeline.attitude_source``: the orientation smoother when the set reads the
-magnetometer, else gyro + accelerometer ``imu``), keyframes at 10 Hz.
+(``mario_fg.pipeline.attitude_source``: gyro + accelerometer ``imu``), keyframes at 10 Hz.
 
 Per shipped backbone model (``list_models()``): the measurement at every keyframe
 (``mario_fg.graph.learned.learned_measurements``) against ground truth; NEES per measurement
@@ -41,7 +40,6 @@ import torch
 
 from mario_fg.atomic import write_report, write_text_atomic
 from mario_fg.data.h5format import load_recording
-from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.geometry import heading, rot_z
@@ -61,7 +59,7 @@ from mario_fg.graph.learned import (
 )
 from mario_fg.nets.features import RATE_HZ
 from mario_fg.nets.registry import list_models
-from mario_fg.pipeline import EstimatorSpec, attitude_source, estimate, sensor_view
+from mario_fg.pipeline import EstimatorSpec, attitude_source, estimate
 from mario_fg.train.config import SHIPPED_DATA as DATA
 from mario_fg.train.dataset import benchmark_root, cached_streams, split_files
 
@@ -76,11 +74,10 @@ OVERLAP_ATE_TIE = 0.05
 """Overlap candidates whose mean selection ATE is within this fraction of the best count as tied."""
 
 
-def model_attitude(name: str, rec: Recording) -> str:
-    """The pipeline's attitude source (``pipeline.attitude_source``) for the model's own sensor set on ``rec``."""
+def model_attitude(name: str) -> str:
+    """The pipeline's attitude source (``pipeline.attitude_source``) for the model's own sensor set."""
     arch, sensors, _ = model_arch(name)
-    spec = EstimatorSpec("network", sensors, arch)
-    return attitude_source(sensor_view(rec, spec), spec)
+    return attitude_source(EstimatorSpec("network", sensors, arch))
 
 
 def _stats(n: np.ndarray) -> dict:
@@ -258,7 +255,7 @@ def main() -> int:
         ap.error(f"--models must include {', '.join(missing)} (the overlap is chosen on each backbone's base model)")
     models = {}
     for name in names:
-        source = model_attitude(name, fit[0])
+        source = model_attitude(name)
         models[name] = {**calibrate_model(name, fit_recordings(source)), "attitude": source, "command": command, "recordings": [f.name for f in files]}
         print(name, models[name]["before"], models[name]["after"], flush=True)
     selection = choose_overlap(models, select)

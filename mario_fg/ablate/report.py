@@ -286,9 +286,8 @@ def markdown(record: dict, figures: list[str]) -> str:
         "",
         f"Graphs: keyframes at {cfg['keyframe_hz']:g} Hz. Metrics: no alignment (the estimate starts at the true initial state);",
         "mean ± std (ddof 0) over the sequences; RTE = mean over windows (paper text); drift = end-point error / path length.",
-        "Attitude of the networks' inputs (never ground truth): the orientation smoother when the network itself reads the",
-        "magnetometer (a fused network of a set with `mag`), else gyro + accelerometer, which graph-fused's Base network always",
-        "gets (`mario_fg.pipeline.attitude_source`). Weights: `mario_fg/weights/` (files and",
+        "Attitude of the networks' inputs (never ground truth): gyro + accelerometer for every network",
+        "(`mario_fg.pipeline.attitude_source`); a fused network that reads the magnetometer gets it as an input. Weights: `mario_fg/weights/` (files and",
         "`index.json` entries listed in the JSON record under `weights`, with sha1 and calibration entries per job).",
         f"Cost: {timing['tasks_ok']} of {timing['tasks']} sequence-cells ran; their CPU time sums to {timing['cpu_s_all_ok_tasks']:.0f} s "
         f"({timing['cpu_s_all_ok_tasks'] / 2 / 60:.1f} min on 2 idle cores) for {timing['recording_s_all_ok_tasks']:.0f} s of recording; "

@@ -43,8 +43,7 @@ DEMO_RUNS: tuple[tuple[str, str, str, str], ...] = (
     ("graph-fused TLIO +all", "graph-fused", "all", "tlio"),
 )
 """(label, method, sensor set, backbone) of every estimator the demo runs; networks use the
-shipped weights, attitude from the orientation smoother when the set reads the magnetometer,
-else from the gyro."""
+shipped weights, attitude from the primary IMU (gyro + accelerometer)."""
 
 
 def metrics_table(rows: dict[str, Evaluation]) -> str:

@@ -100,7 +100,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="benchmark protocol: start from the recording's true initial state (default: from the primary IMU; no ground truth is read)",
     )
     p.add_argument("--attitude", choices=ATTITUDES, default="auto",
-                   help="networks' test-time attitude: auto = the orientation smoother if the network reads the magnetometer (a fused network of a set with mag), else imu (gyro + accelerometer; graph-fused always)")
+                   help="networks' test-time attitude: auto = imu (gyro + accelerometer) for every network; orient = the IMU + magnetometer smoother; gyro")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     declare_paths(p, inputs=("recording",), outputs=("out",))

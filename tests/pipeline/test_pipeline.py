@@ -57,15 +57,11 @@ def test_reads_follow_the_vocabulary():
     assert EstimatorSpec("strapdown", "all").reads() == {"imu"}
 
 
-@pytest.mark.parametrize(
-    ("method", "sensors", "source"),
-    [("graph-fused", "all", "imu"), ("graph-fused", "mag", "imu"), ("network", "all", "orient"), ("network-fused", "mag", "orient"),
-     ("hybrid", "all", "orient"), ("network", "baro", "imu"), ("network-fused", "base", "imu")],
-)
-def test_the_smoother_attitude_goes_only_to_networks_that_read_the_magnetometer(rec, method, sensors, source):
+@pytest.mark.parametrize(("method", "sensors"), [("graph-fused", "all"), ("network", "all"), ("network-fused", "mag"), ("hybrid", "all"), ("network-fused", "base")])
+def test_every_network_gets_the_primary_imu_attitude_unless_asked(method, sensors):
     spec = EstimatorSpec(method, sensors, "tlio")
-    assert attitude_source(sensor_view(rec, spec), spec) == source
-    assert attitude_source(sensor_view(rec, spec), replace(spec, attitude="gyro")) == "gyro"
+    assert attitude_source(spec) == "imu"
+    assert attitude_source(replace(spec, attitude="orient")) == "orient"
 
 
 def test_view_drops_unread_streams_and_truth(rec):
@@ -166,14 +162,17 @@ def test_calibration_file_sets_the_learned_factor_noise(rec, tmp_path):
     assert np.max(np.linalg.norm(moved - shipped, axis=1)) > 0.05
 
 
-@pytest.mark.parametrize("method, sensors, prefix", [("graph-fused", "all", 30.0), ("network-fused", "all", 0.0), ("network-fused", "base", 30.0)])
-def test_the_bias_prefix_is_off_for_the_smoothers_attitude(rec, monkeypatch, method, sensors, prefix):
+@pytest.mark.parametrize(
+    "method, sensors, attitude, prefix",
+    [("graph-fused", "all", "auto", 30.0), ("network-fused", "all", "auto", 30.0), ("network-fused", "all", "orient", 0.0), ("network-fused", "base", "auto", 30.0)],
+)
+def test_the_bias_prefix_is_off_for_the_smoothers_attitude(rec, monkeypatch, method, sensors, attitude, prefix):
     """The gyro-bias prefix takes the IMU attitude's heading drift out of the chained guess; the
-    orientation smoother's attitude (networks that read the magnetometer) has none."""
+    orientation smoother's attitude (asked for with ``attitude='orient'``) has none."""
     import mario_fg.graph.smoother as smoother
 
     seen = []
     solve = smoother.solve_graph
     monkeypatch.setattr(smoother, "solve_graph", lambda rec_, cg, start, config, *a, **k: seen.append(config.bias_prefix_s) or solve(rec_, cg, start, config, *a, **k))
-    estimate(rec, EstimatorSpec(method, sensors, "tlio"))
+    estimate(rec, EstimatorSpec(method, sensors, "tlio", attitude=attitude))
     assert seen == [prefix]
