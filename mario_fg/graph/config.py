@@ -316,7 +316,5 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(
-    rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0, preintegration_hz=None, bias_node_s=None
-)
+CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0, preintegration_hz=None, bias_node_s=None)
 """The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped, every IMU sample preintegrated."""

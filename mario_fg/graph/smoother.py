@@ -176,12 +176,11 @@ def _chained(
     ``previous``: an earlier chained guess of the same graph, whose second-IMU and baro biases are
     kept (a copy). Biases and doubles go in by keyword (``constant_bias=``, ``c=``): pybind then
     skips the ~40 overloads before theirs, each a failed numpy conversion (15 instead of 47-53 us a call)."""
-    vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
     R_B_S = rec.mag.T_B_S[:3, :3] if cg.has_mag else None
     if _mag_turns_heading(cg, config):
         drift = mag_globals(cg, attitude, R_B_S, config.hard_iron_sigma_ut, config.mag_heading_knot_s)
         attitude = attitude if drift is None else rot_z(drift.heading) @ attitude
-    p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
+    p, v = _chain(cg, attitude, start, config)
     weight_mag_by_place(cg, p, config)
     R = Rotation.from_matrix(attitude).as_matrix()
     values = initial_values(rec, cg, start) if previous is None else gtsam.Values(previous)
@@ -210,6 +209,13 @@ def _chained(
         values.insert(X(k), pose)
         values.insert(V(k), v[k])
     return values
+
+
+def _chain(cg: ClassicalGraph, attitude: np.ndarray, start: NavState, config: GraphConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Keyframe positions and velocities chained at ``attitude`` (``chained.chained_states``), the
+    start held with the config's (or the start state's own) sigmas."""
+    vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
+    return chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
 
 
 def solve_prefix(cg: ClassicalGraph, values: gtsam.Values, n: int, config: GraphConfig, stats: dict | None = None) -> gtsam.Values:
@@ -300,8 +306,7 @@ def chained_positions(cg: ClassicalGraph, values: gtsam.Values, start: NavState,
     solve took 4 (docs/graph.md)."""
     n = len(cg.kf_t)
     attitude = np.stack([values.atPose3(X(k)).rotation().matrix() for k in range(n)])
-    vel_sigma = config.initial_velocity_sigma if start.vel_sigma is None else start.vel_sigma
-    p, v = chained_states(cg, attitude, start, config.initial_pose_sigma[1], vel_sigma, config.baro_sigma_m)
+    p, v = _chain(cg, attitude, start, config)
     out = gtsam.Values(values)
     baro0 = values.atDouble(baro_bias_key(0)) if cg.has_baro else 0.0
     for k in range(n):
