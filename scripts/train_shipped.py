@@ -91,6 +91,17 @@ set get the same total budget). ``tlio-all-mid`` / ``-early`` / ``-xattn``: the 
 ``tlio-all-gravity``: the accelerometer input keeps gravity (the gravity ablation)."""
 
 
+SHIPPED_POSENET = "posenet-v2"
+"""The shipped gait PoseNet, which a pose sensor set loads frozen when this run folder has no ``posenet`` run."""
+
+
+def trained(runs: Path, run: str, shipped: str) -> str:
+    """Best checkpoint of ``run`` under ``runs``, or the shipped model ``shipped`` when that run is not there
+    (a fresh machine: the fused models then start from the weights in mario_fg/weights/)."""
+    best = runs / run / "best.pt"
+    return str(best) if best.exists() else shipped
+
+
 def ship(name: str, run_dir: Path, cfg: TrainConfig, command: str) -> dict:
     """Strip the run's best checkpoint into WEIGHTS; train_seconds sums the epochs' seconds (a resumed run included)."""
     ck = torch.load(run_dir / "best.pt", map_location="cpu", weights_only=False)
@@ -104,7 +115,7 @@ def ship(name: str, run_dir: Path, cfg: TrainConfig, command: str) -> dict:
     return {
         "file": f"{name}.pt", "arch": cfg.model.arch, "sensors": cfg.model.sensors, "fusion": cfg.model.fusion,
         "params": int(params), "command": command, "seed": cfg.seed, "epochs_trained": int(history[-1]["epoch"]),
-        "max_epochs": cfg.epochs, "patience": cfg.patience, "init_from": Path(cfg.init_from).parent.name if cfg.init_from else "",
+        "max_epochs": cfg.epochs, "patience": cfg.patience, "init_from": (Path(cfg.init_from).parent.name if cfg.init_from.endswith(".pt") else cfg.init_from) if cfg.init_from else "",
         "best_epoch": ck["epoch"], "train_seconds": round(seconds, 1), "max_train_windows": cfg.max_train_windows,
         "data": {"root": data.root, "benchmark": asdict(PROTOCOL) if data.root == "protocol" else None, "train_orientation": data.train_orientation,
                  "val_orientation": data.eval_orientation, "remove_gravity": data.remove_gravity,
@@ -163,8 +174,8 @@ def main() -> int:
         plan = PLAN[name]
         budget = BUDGET[plan.arch]
         run_dir = Path(args.runs) / name
-        posenet = str(Path(args.runs) / "posenet" / "best.pt") if "pose" in SENSOR_SETS[plan.sensors] else ""
-        init = str(Path(args.runs) / f"{plan.arch}-base" / "best.pt") if plan.sensors != "base" or name.endswith("-ft") else ""
+        posenet = trained(Path(args.runs), "posenet", SHIPPED_POSENET) if "pose" in SENSOR_SETS[plan.sensors] else ""
+        init = trained(Path(args.runs), f"{plan.arch}-base", f"{plan.arch}-base") if plan.sensors != "base" or name.endswith("-ft") else ""
         model = ModelConfig(arch=plan.arch, sensors=plan.sensors, fusion=plan.fusion)
         warm = bool(init) and plan.fusion == "gated" and plan.remove_gravity
         cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity, val_stride=budget.val_stride), out=str(run_dir),
