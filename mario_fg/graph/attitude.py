@@ -15,6 +15,8 @@ rotation-only prior (on the right-perturbation tangent of the pose).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
@@ -26,17 +28,20 @@ from mario_fg.estimate.strapdown import NavState
 FREE_TRANSLATION_SIGMA_M = 1e6
 
 
-def ahrs_attitude(rec: Recording, start: NavState, t: np.ndarray, R_200hz: np.ndarray | None = None) -> np.ndarray:
-    """(n, 3, 3) R_W_B of the orientation smoother at times ``t`` (s), anchored to ``start.q``.
+def attitude_at(rec: Recording, start: NavState, t: np.ndarray, source: str = "orient", R_200hz: np.ndarray | None = None) -> np.ndarray:
+    """(n, 3, 3) R_W_B of the attitude estimate ``source`` at times ``t`` (s), anchored to ``start.q``:
+    ``orient`` (the orientation smoother, IMU + magnetometer) or ``imu`` (the primary IMU's
+    complementary filter, gyro + accelerometer; ``nets.features.estimated_attitude``), computed on
+    the 200 Hz network grid from the sensors alone (never the recording's ground truth).
 
-    ``R_200hz``: that attitude on the 200 Hz network grid if the caller already has it
-    (``graph.learned.network_streams(...).R`` of a recording with a magnetometer), else computed.
+    ``R_200hz``: that attitude on the grid if the caller already has it
+    (``nets.features.recording_streams(...).R``), else computed.
     """
     from mario_fg.nets.features import RATE_HZ, estimated_attitude
 
     if R_200hz is None:
-        rs = resample(rec, RATE_HZ)
-        R_200hz = estimated_attitude("orient", rs.t, rs.imu.gyro, rs.imu.accel, rs.mag, None, start.q)
+        rs = resample(replace(rec, ground_truth=None), RATE_HZ)
+        R_200hz = estimated_attitude(source, rs.t, rs.imu.gyro, rs.imu.accel, rs.mag, None, start.q)
     R = R_200hz
     idx = np.clip(np.rint((t - common_span(rec)[0]) * RATE_HZ).astype(int), 0, len(R) - 1)
     return R[idx]
@@ -51,10 +56,10 @@ def attitude_prior_keyframes(kf_t: np.ndarray, every_s: float) -> np.ndarray:
 def attitude_prior_factors(
     rec: Recording, start: NavState, kf_t: np.ndarray, sigma_deg: float, every_s: float, R_200hz: np.ndarray | None = None
 ) -> list[tuple[int, gtsam.NonlinearFactor]]:
-    """(keyframe index, rotation prior) pairs from the orientation smoother (``R_200hz``: see :func:`ahrs_attitude`)."""
+    """(keyframe index, rotation prior) pairs from the orientation smoother (``R_200hz``: see :func:`attitude_at`)."""
     ks = attitude_prior_keyframes(kf_t, every_s)
     if len(ks) == 0:
         return []
-    R = ahrs_attitude(rec, start, kf_t[ks], R_200hz)
+    R = attitude_at(rec, start, kf_t[ks], "orient", R_200hz)
     noise = gtsam.noiseModel.Diagonal.Sigmas(np.r_[[np.radians(sigma_deg)] * 3, [FREE_TRANSLATION_SIGMA_M] * 3])
     return [(int(k), gtsam.PriorFactorPose3(X(int(k)), gtsam.Pose3(gtsam.Rot3(Rk), np.zeros(3)), noise)) for k, Rk in zip(ks, R)]

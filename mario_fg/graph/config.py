@@ -65,9 +65,13 @@ class GraphConfig:
     +all 3.97 / 4.98 -> 3.67 / 3.41 s, 6.585 / 6.901 -> 6.612 / 6.863 m (same LM iterations). On
     the speed benchmark's recording (seed 101, ``walk``, 300 s; ``scripts/speed_benchmark.py`` with
     a ``preintegration_hz=none`` variant side by side) graph-fused went 25.5x -> 30.1x real time at
-    ATE 8.07 m both, classical 10.88 -> 11.24 m at more CPU (61.9 -> 71.9 s; its solve, not the
-    build, dominates), so ``CLASSICAL`` keeps every sample.
-    ``bias_node_s`` (None: off; default 1 s, None in ``CLASSICAL``): in a graph with the
+    ATE 8.07 m both, classical 10.88 -> 11.24 m at more CPU (61.9 -> 71.9 s) when the classical
+    solve started from chunk solves; from the chained guess its build dominates, and held out (fresh
+    300-s seeds 9887-9890 x mixed / walk / office / stairs x Base / +baro / +all, sensor start,
+    yaw-aligned; 200-Hz pieces and bias nodes together against every sample and a bias per
+    keyframe) the LM iterations were the same on all 12 runs (152 in all), ATE within 0.01 m,
+    build + solve CPU 72.0 -> 58.1 s, so ``CLASSICAL`` now merges to 200 Hz too.
+    ``bias_node_s`` (None: off; default 1 s): in a graph with the
     magnetometer the two IMUs' biases are states every ``bias_node_s`` seconds only
     (``builder.bias_keyframes``): ``ImuFactor`` on the interval's node bias, a bias random walk
     ``BetweenFactorConstantBias`` between nodes (sigma density x sqrt(spacing), widened into the next
@@ -80,8 +84,9 @@ class GraphConfig:
     Without the magnetometer the heading drifts with the gyro bias and LM crawls along that mode
     where the biases are held per node (dev seeds 9811-9813: Base 9 -> 53, +sec. IMU 9 -> 32, +pose
     9 -> 52 iterations, same optimum; 0.2- and 0.5-s nodes too, a bias per keyframe does not), so
-    those graphs keep a bias per keyframe; so do the classical graph (its answers unchanged) and the
-    incremental smoothers (``graph.incremental``: their lag and window hand-over are per keyframe).
+    those graphs keep a bias per keyframe; so do the incremental smoothers (``graph.incremental``:
+    their lag and window hand-over are per keyframe). The classical +all graph takes the nodes
+    (the held-out runs above).
     ``baro_bias_rw`` (m/sqrt(s)): the simulated barometer's weather walk is 0.1 Pa/sqrt(s) =
     0.008 m/sqrt(s), its random door / HVAC steps (2 Pa at 0.3 per minute) add about
     0.012 m/sqrt(s); 0.02 covers both (0.05 let the graph move the bias by tens of metres).
@@ -97,14 +102,13 @@ class GraphConfig:
     TLIO +all 90 s: 24.8 -> 2.9 deg, 8.7 -> 4.6 m). It had been on because psi0, the hard iron
     and the gyro bias traded against each other when the solves stopped early.
 
-    ``initial_guess``: where a learned graph's solve starts, ``chained`` (default: the network's
-    trajectory chained at the attitude estimate, ``graph.chained``) or ``chunks`` (chunk-wise
-    solves of ``chunk_s``, ``graph.smoother``). The classical graph has no attitude estimate and
-    starts from the chunks; with ``chained`` their positions and velocities are chained again
-    from the pedestrian model's steps at the chunks' attitudes (``smoother.chained_positions``):
-    on the protocol's 20 test recordings classical +all LM 46.5 -> 10.7 iterations, CPU 52.0 ->
-    15.0 s, ATE 5.06 -> 4.96 m (the chunks' positions drift from chunk to chunk: the global solve
-    had removed that at a few metres per step).
+    ``initial_guess``: where a graph's solve starts, ``chained`` (default: the trajectory chained
+    from the graph's displacement, velocity, step and stillness rows at the attitude estimate,
+    ``graph.chained``; the classical graph chains its pedestrian model's steps at the primary
+    IMU's own attitude, ``graph.attitude.attitude_at``) or ``chunks`` (chunk-wise solves of
+    ``chunk_s``, ``graph.smoother``). For the classical graph the chunks' heading ran off on a
+    20-min walk (-105 deg at the end; 89 LM iterations to ATE 64 m), where the chained guess
+    converged in 4 to 24.8 m (docs/graph.md).
     Solved to 1e-6, both reach the same answer where both converge (51 graph-fused cells of the
     protocol ablation compared: ATE within a few per cent per recording), chained at 2-10x less CPU,
     and the chunks put psi0 in a wrong basin on one (AirIO +all subj016: 68979 m at the
@@ -316,5 +320,5 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0, preintegration_hz=None, bias_node_s=None)
-"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped, every IMU sample preintegrated."""
+CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0)
+"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped."""

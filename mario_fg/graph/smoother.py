@@ -1,13 +1,14 @@
-"""Batch smoothing of the classical graph: chunk-wise initialisation, then one global solve.
+"""Batch smoothing of the graph: an initial guess, then one global solve.
 
-Initialising a whole recording by dead reckoning puts the optimiser far from the
-optimum (from pure dead reckoning the batch solve converged to wrong minima). Instead the keyframes are initialised
-chunk by chunk (``chunk_s``): each chunk is predicted by IMU preintegration from the end of
-the previous one, then solved with the previous chunk's end state held by tight priors.
-The final Levenberg-Marquardt pass over all factors (``mario_fg.solver``) starts from these values.
-A learned graph given the attitude estimate can start instead from the network's trajectory
-chained at that attitude (``GraphConfig.initial_guess`` = ``chained``, ``graph.chained``): one
-sparse linear solve instead of the chunk solves.
+The values start from the chained guess (``GraphConfig.initial_guess`` = ``chained``,
+``graph.chained``): the keyframe attitudes of an attitude estimate (a learned graph's network
+attitude; for the classical graph the primary IMU's complementary filter, ``graph.attitude``),
+the positions and velocities chained from the graph's displacement, velocity, step and stillness
+rows in one sparse linear solve. A graph without such rows (or ``initial_guess`` = ``chunks``) is
+initialised chunk by chunk (``chunk_s``): each chunk predicted by IMU preintegration from the end
+of the previous one, then solved with the previous chunk's end state held by tight priors (from
+pure dead reckoning the batch solve converged to wrong minima). The final Levenberg-Marquardt
+pass over all factors (``mario_fg.solver``) starts from these values.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from mario_fg.data.recording import ImuStream, Recording
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
 from mario_fg.geometry import heading, rotation_from_wxyz, wxyz_from_rotation
+from mario_fg.graph.attitude import attitude_at
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
 from mario_fg.graph.chained import chained_states, has_learned_rows, mag_globals
 from mario_fg.graph.config import GraphConfig
@@ -257,21 +259,20 @@ def solve_graph(
     """Initialisation and the global solve of an assembled graph ``cg``; marginal covariances of
     the keyframe poses and velocities with ``covariances``.
 
-    The values start from the chained guess (:func:`chained_values`) when ``config.initial_guess``
-    is ``chained``, the keyframe attitudes ``attitude`` (n,3,3) R_W_B of the attitude estimate are
-    given and the graph has learned factors; else chunk by chunk (:func:`chunked_values`), and
-    with ``chained`` and rows to chain (the pedestrian model's steps) the chunks' positions and
-    velocities are then chained again at the chunks' attitudes (:func:`chained_positions`).
+    With ``config.initial_guess`` ``chained`` and rows to chain (a learned graph's displacements
+    or velocities, the pedestrian model's steps and stillness) the values start from the chained
+    guess (:func:`chained_values`) at the keyframe attitudes ``attitude`` (n,3,3) R_W_B of the
+    attitude estimate, by default the primary IMU's (``graph.attitude.attitude_at``, ``imu``);
+    else chunk by chunk (:func:`chunked_values`).
     """
-    chained = config.initial_guess == "chained" and attitude is not None and has_learned_rows(cg)
-    rechained = config.initial_guess == "chained" and not chained and has_learned_rows(cg)
+    chained = config.initial_guess == "chained" and has_learned_rows(cg)
     prefix: dict = {"iterations": 0}
     if chained:
+        if attitude is None:
+            attitude = attitude_at(rec, start, cg.kf_t, "imu")
         values, chunk_iterations = chained_values(rec, cg, start, config, attitude, prefix), 0
     else:
         values, chunk_iterations = chunked_values(rec, cg, start, config, progress)
-        if rechained:
-            values = chained_positions(cg, values, start, config)
         weight_mag_by_place(cg, np.array([values.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
     stats: dict = {}
     result = levenberg_marquardt(
@@ -282,7 +283,7 @@ def solve_graph(
         **stats,
         "chunk_iterations_max": chunk_iterations,
         "prefix_iterations": prefix["iterations"],
-        "initial_guess": "chained" if chained else "chunks, positions chained" if rechained else "chunks",
+        "initial_guess": "chained" if chained else "chunks",
     }
     if stats["stop"] == "max_iterations":
         warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {config.rel_tol:g}", stacklevel=2)
@@ -292,29 +293,6 @@ def solve_graph(
         solution.pose_cov = np.stack([cov[X(k)] for k in range(n)])
         solution.velocity_cov = np.stack([cov[V(k)] for k in range(n)])
     return solution
-
-
-def chained_positions(cg: ClassicalGraph, values: gtsam.Values, start: NavState, config: GraphConfig) -> gtsam.Values:
-    """``values`` with every keyframe position and velocity chained (``chained.chained_states``) at
-    the keyframe attitudes of ``values`` (a copy): attitudes, IMU biases, psi0 and the hard iron kept,
-    the baro biases reset to the first keyframe's (the chained heights follow the baro from there).
-
-    Chunk solves get each chunk's attitude right from the gyro and the magnetometer, but their
-    positions drift from chunk to chunk (on a 300-s walk 523 m off the truth at the end, against
-    16 m once solved), a long-range error the global solve then removed at a few metres per LM
-    step (88 iterations); chained at the chunks' attitudes the same guess was 23 m off and the
-    solve took 4 (docs/graph.md)."""
-    n = len(cg.kf_t)
-    attitude = np.stack([values.atPose3(X(k)).rotation().matrix() for k in range(n)])
-    p, v = _chain(cg, attitude, start, config)
-    out = gtsam.Values(values)
-    baro0 = values.atDouble(baro_bias_key(0)) if cg.has_baro else 0.0
-    for k in range(n):
-        out.update(X(k), gtsam.Pose3(gtsam.Rot3(attitude[k]), p[k]))
-        out.update(V(k), v[k])
-        if cg.has_baro:
-            out.update(baro_bias_key(k), c=baro0)
-    return out
 
 
 def chunked_values(

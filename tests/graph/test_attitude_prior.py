@@ -10,7 +10,7 @@ from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.estimate.strapdown import initial_state
 from mario_fg.eval import evaluate_trajectories
 from mario_fg.geometry import rotation_from_wxyz
-from mario_fg.graph.attitude import ahrs_attitude, attitude_prior_keyframes
+from mario_fg.graph.attitude import attitude_at, attitude_prior_keyframes
 from mario_fg.graph.builder import build_graph
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.smoother import solve_batch
@@ -27,9 +27,9 @@ def test_priors_every_second_and_never_on_the_first_keyframe():
     assert ks[0] == 10 and np.all(np.diff(ks) == 10) and ks[-1] == 100
 
 
-def test_ahrs_attitude_follows_truth_on_the_kinematic_recording(noisy):
+def test_attitude_at_follows_truth_on_the_kinematic_recording(noisy):
     t = np.arange(1.0, 19.0, 0.5)
-    R = ahrs_attitude(noisy, initial_state(noisy), t)
+    R = attitude_at(noisy, initial_state(noisy), t)
     gt = noisy.ground_truth
     R_gt = rotation_from_wxyz(gt.q[np.searchsorted(gt.t, t)]).as_matrix()
     angle = np.arccos(np.clip((np.trace(np.transpose(R_gt, (0, 2, 1)) @ R, axis1=1, axis2=2) - 1) / 2, -1, 1))

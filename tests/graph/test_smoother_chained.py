@@ -17,7 +17,7 @@ from mario_fg.graph.builder import build_graph
 from mario_fg.graph.chained import chained_states, mag_globals
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.learned import keyframe_samples
-from mario_fg.graph.smoother import chained_positions, chained_values, chunked_values, heading_drift_rate, solve_graph
+from mario_fg.graph.smoother import chained_values, chunked_values, heading_drift_rate, solve_graph
 from mario_fg.nets.features import recording_streams
 
 CONFIG = GraphConfig(sensors=SENSOR_SETS["base"])
@@ -52,27 +52,10 @@ def test_chained_guess_converges_to_the_chunked_optimum(walk):
     assert chunks.solver["initial_guess"] == "chunks" and chained.solver["initial_guess"] == "chained"
     assert chained.final_error == pytest.approx(chunks.final_error, rel=1e-6)
     np.testing.assert_allclose(chained.trajectory.p, chunks.trajectory.p, atol=1e-4)
-    # without an attitude the chained setting starts from the chunks, their positions chained again
-    rechained = solve_graph(rec, cg, start, replace(tight, initial_guess="chained"))
-    assert rechained.solver["initial_guess"] == "chunks, positions chained"
-    assert rechained.final_error == pytest.approx(chunks.final_error, rel=1e-6)
-
-
-def test_chained_positions_undo_a_chunk_drift_and_keep_attitudes_and_biases(walk):
-    rec, start, gt = walk
-    cg, p, R = graph_with_true_displacements(rec, start, gt)
-    values, _ = chunked_values(rec, cg, start, CONFIG)
-    n = len(cg.kf_t)
-    drifted = gtsam.Values(values)
-    for k in range(n):  # a position drift growing from chunk to chunk, as long chunked guesses show
-        pose = values.atPose3(X(k))
-        drifted.update(X(k), gtsam.Pose3(pose.rotation(), pose.translation() + np.array([0.02 * k, -0.01 * k, 0.0])))
-    out = chained_positions(cg, drifted, start, CONFIG)
-    pos = np.array([out.atPose3(X(k)).translation() for k in range(n)])
-    assert np.max(np.linalg.norm(pos - p, axis=1)) < 0.05 < np.max(np.linalg.norm(np.array([drifted.atPose3(X(k)).translation() for k in range(n)]) - p, axis=1))
-    for k in (0, n // 2, n - 1):
-        np.testing.assert_allclose(out.atPose3(X(k)).rotation().matrix(), values.atPose3(X(k)).rotation().matrix(), atol=1e-12)
-        np.testing.assert_allclose(out.atConstantBias(B(k)).vector(), values.atConstantBias(B(k)).vector(), atol=1e-12)
+    # without an attitude the chained guess is made at the primary IMU's own attitude estimate
+    own = solve_graph(rec, cg, start, replace(tight, initial_guess="chained"))
+    assert own.solver["initial_guess"] == "chained"
+    assert own.final_error == pytest.approx(chunks.final_error, rel=1e-6)
 
 
 def test_mag_globals_find_north_and_no_hard_iron_at_the_true_attitude(walk):

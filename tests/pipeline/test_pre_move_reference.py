@@ -6,7 +6,7 @@ methods and sets compared agreed to 0.0 m except the one whose streams issue 12 
 purpose. Later changes that alter these outputs on purpose replace it and say so in their commit:
 the pedestrian model in the classical graph, the protocol-trained TLIO weights (issues 12, 13)
 the gyro bias walk at the recording's own spec (``GraphConfig.gyro_bias_walk_factor``) and the
-preintegration at the pieces' midpoint rotation (``graph.builder.midpoint_specific_force``) and the classical graph's positions chained again after the chunks (``graph.smoother.chained_positions``: the same final cost, 1.29, in 3 instead of 26 LM iterations, the classical path 7 cm apart) and the networks' attitude from the primary IMU for every network (``pipeline.attitude_source``: network +all no longer on the orientation smoother) did, rewritten with ``python tests/pipeline/test_pre_move_reference.py``.
+preintegration at the pieces' midpoint rotation (``graph.builder.midpoint_specific_force``) and the classical graph's positions chained again after the chunks (the same final cost, 1.29, in 3 instead of 26 LM iterations, the classical path 7 cm apart) and the networks' attitude from the primary IMU for every network (``pipeline.attitude_source``: network +all no longer on the orientation smoother) and the classical graph's chained guess at the primary IMU's attitude with 200-Hz pieces (``graph.smoother.solve_graph``, ``graph.config.CLASSICAL``: final cost 1.2871 -> 1.2864, 3 -> 4 LM iterations, the path 0.4 mm apart) and TLIO +All retrained to convergence (2026-12-21) did, rewritten with ``python tests/pipeline/test_pre_move_reference.py``.
 
 Recording: ``default_recording(duration=12, seed=1, scenario="walk")``; strapdown keeps every 8th pose.
 """
