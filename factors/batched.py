@@ -249,6 +249,10 @@ class FactorBatches:
             graph.replace(index, remake(float(sigmas[row])))
             fam.sqrt_info[row] = np.array([[1.0 / sigmas[row]]])
 
+    def family_indices(self, family: str) -> list[int]:
+        """Positions in the graph of one family's recorded factors."""
+        return list(self._families[family].indices)
+
     @property
     def indices(self) -> list[int]:
         """Positions in the graph of every recorded factor."""

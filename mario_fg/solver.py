@@ -126,6 +126,11 @@ class _Problem:
         return lin
 
 
+def graph_error(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, batched: Batched | None = None) -> float:
+    """The error of ``graph`` at ``values`` (``batched``'s factors evaluated in batches), as :func:`levenberg_marquardt` counts it."""
+    return _Problem(graph, values, batched).error(values)
+
+
 def levenberg_marquardt(
     graph: gtsam.NonlinearFactorGraph,
     values: gtsam.Values,

@@ -14,7 +14,7 @@ pass over all factors (``mario_fg.solver``) starts from these values.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import gtsam
 import numpy as np
@@ -35,7 +35,7 @@ from mario_fg.graph.covariance import marginal_covariances
 from mario_fg.graph.mag_disturbance import weight_mag_by_place
 from mario_fg.graph.ordering import keyframe_orderings
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
-from mario_fg.solver import levenberg_marquardt
+from mario_fg.solver import graph_error, levenberg_marquardt
 
 HOLD_SIGMA = 1e-4
 
@@ -275,15 +275,17 @@ def solve_graph(
         values, chunk_iterations = chunked_values(rec, cg, start, config, progress)
         weight_mag_by_place(cg, np.array([values.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
     stats: dict = {}
-    result = levenberg_marquardt(
-        cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches, orderings=keyframe_orderings(cg.graph, values.keys())
-    )
+    result = _solve(cg, values, config, stats)
+    restart = None
+    if chained and _mag_turns_heading(cg, config):
+        result, stats, restart = _unwrap_heading(rec, cg, start, config, attitude, result, stats, prefix)
     solution = _solution(cg, result, stats["error"])
     solution.solver = {
         **stats,
         "chunk_iterations_max": chunk_iterations,
         "prefix_iterations": prefix["iterations"],
         "initial_guess": "chained" if chained else "chunks",
+        "heading_restart": restart,
     }
     if stats["stop"] == "max_iterations":
         warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {config.rel_tol:g}", stacklevel=2)
@@ -293,6 +295,55 @@ def solve_graph(
         solution.pose_cov = np.stack([cov[X(k)] for k in range(n)])
         solution.velocity_cov = np.stack([cov[V(k)] for k in range(n)])
     return solution
+
+
+def _solve(cg: ClassicalGraph, values: gtsam.Values, config: GraphConfig, stats: dict) -> gtsam.Values:
+    """The global Levenberg-Marquardt solve of ``cg`` from ``values`` (``stats``: ``solver.levenberg_marquardt``'s)."""
+    return levenberg_marquardt(
+        cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches, orderings=keyframe_orderings(cg.graph, values.keys())
+    )
+
+
+MAG_WRAP_MEAN_ERROR = 0.5
+"""Mean error per magnetometer field-heading factor above which a solve from the magnetometer-turned
+chained guess is taken to have wrapped its heading (:func:`_unwrap_heading`). Solved from the chained
+guess, fresh 300-s recordings (seeds 9881-9884, classical +all) ended at 0.0008-0.11; a 20-min walk
+(seed 9886) whose heading turned a full 360 deg against the truth at 1.9, the same graph solved from
+the true attitude at 0.09."""
+
+
+def mag_mean_error(cg: ClassicalGraph, values: gtsam.Values) -> float | None:
+    """Mean error of the graph's magnetometer field-heading factors at ``values`` (None without any)."""
+    indices = cg.batches.family_indices("mag_field_heading")
+    if not indices:
+        return None
+    return cg.batches.restrict(indices).bind(values).error(values) / len(indices)
+
+
+def _unwrap_heading(
+    rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray, result: gtsam.Values, stats: dict, prefix: dict
+) -> tuple[gtsam.Values, dict, dict | None]:
+    """A second solve where the first one, from the magnetometer-turned chained guess, left the
+    magnetometer factors far off (:data:`MAG_WRAP_MEAN_ERROR`): from the guess turned by the
+    bias prefix's heading drift instead (``mag_heading_knot_s`` None). The magnetometer residuals
+    are periodic in heading, so a solve can settle where the heading has turned a whole circle
+    over minutes, every factor family worse than at the optimum (20-min walk, seed 9886: final
+    cost 56 913 against 27 889). Keeps the solution of lower final cost on the graph (its
+    magnetometer sigmas weighted by the kept solution's places); returns it, its LM statistics
+    and what was done (None when the first solve looked sound)."""
+    before = mag_mean_error(cg, result)
+    if before is None or before <= MAG_WRAP_MEAN_ERROR:
+        return result, stats, None
+    alt_stats: dict = {}
+    alt = _solve(cg, chained_values(rec, cg, start, replace(config, mag_heading_knot_s=None), attitude, prefix), config, alt_stats)
+    first_error = graph_error(cg.graph, result, cg.batches)
+    keep_alt = alt_stats["error"] < first_error
+    kept = alt if keep_alt else result
+    weight_mag_by_place(cg, np.array([kept.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
+    kept_stats = {**(alt_stats if keep_alt else stats), "error": graph_error(cg.graph, kept, cg.batches)}
+    kept_stats["iterations"] = stats["iterations"] + alt_stats["iterations"]
+    restart = {"mag_mean_error": before, "kept": "prefix guess" if keep_alt else "first", "first_error": first_error, "prefix_error": alt_stats["error"]}
+    return kept, kept_stats, restart
 
 
 def chunked_values(
