@@ -133,6 +133,11 @@ class GraphConfig:
     iterations (before: mean 20.9 with the prefix's, at most 80), total CPU 402 -> 193 s, mean
     ATE 4.857 -> 4.859 m (every run within -0.7 / +1.8 %), heading RMSE 2.91 deg both; the prefix
     kept in front of the knots added 10 % CPU and changed nothing.
+    ``heading_restart_mag_error`` (None: off; default 0.5): a solve from that magnetometer-turned
+    guess whose mean error per magnetometer field-heading factor is above this is solved again
+    from the bias prefix's guess and the lower final cost kept (``graph.smoother._unwrap_heading``:
+    the magnetometer residuals are periodic in heading, and on a 20-min walk the solve settled
+    where the heading had turned a whole circle over 8 minutes; docs/graph.md, docs/robustness.md).
 
     ``mag_cell_m`` (None: off): the magnetometer's heading error is a disturbance that follows
     the place, not the time (``graph.mag_disturbance``): in a batch solve each field-heading row
@@ -298,6 +303,7 @@ class GraphConfig:
     initial_guess: str = "chained"
     bias_prefix_s: float = 30.0
     mag_heading_knot_s: float | None = 30.0
+    heading_restart_mag_error: float | None = 0.5
     max_iterations: int = 300
     rel_tol: float = 1e-6
 

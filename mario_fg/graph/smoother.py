@@ -60,8 +60,10 @@ class GraphSolution:
     velocity_cov: np.ndarray | None = None
     solver: dict = field(default_factory=dict)
     """The global solve's Levenberg-Marquardt ``iterations`` and ``stop`` reason, the most
-    iterations any initialisation chunk used (``chunk_iterations_max``) and the chained guess's
-    bias-prefix solve used (``prefix_iterations``)."""
+    iterations any initialisation chunk used (``chunk_iterations_max``), the chained guess's
+    bias-prefix solve used (``prefix_iterations``), and from a magnetometer-turned chained guess the
+    first solve's ``mag_mean_error`` and the ``heading_restart`` (None, or what
+    ``_unwrap_heading`` did; ``iterations`` then counts both solves)."""
 
 
 def predict_keyframe(cg: ClassicalGraph, values: gtsam.Values, k: int) -> None:
@@ -276,15 +278,17 @@ def solve_graph(
         weight_mag_by_place(cg, np.array([values.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
     stats: dict = {}
     result = _solve(cg, values, config, stats)
-    restart = None
+    restart, mag_error = None, None
     if chained and _mag_turns_heading(cg, config):
-        result, stats, restart = _unwrap_heading(rec, cg, start, config, attitude, result, stats, prefix)
+        mag_error = mag_mean_error(cg, result)
+        result, stats, restart = _unwrap_heading(rec, cg, start, config, attitude, result, stats, prefix, mag_error)
     solution = _solution(cg, result, stats["error"])
     solution.solver = {
         **stats,
         "chunk_iterations_max": chunk_iterations,
         "prefix_iterations": prefix["iterations"],
         "initial_guess": "chained" if chained else "chunks",
+        "mag_mean_error": mag_error,
         "heading_restart": restart,
     }
     if stats["stop"] == "max_iterations":
@@ -304,14 +308,6 @@ def _solve(cg: ClassicalGraph, values: gtsam.Values, config: GraphConfig, stats:
     )
 
 
-MAG_WRAP_MEAN_ERROR = 0.5
-"""Mean error per magnetometer field-heading factor above which a solve from the magnetometer-turned
-chained guess is taken to have wrapped its heading (:func:`_unwrap_heading`). Solved from the chained
-guess, fresh 300-s recordings (seeds 9881-9884, classical +all) ended at 0.0008-0.11; a 20-min walk
-(seed 9886) whose heading turned a full 360 deg against the truth at 1.9, the same graph solved from
-the true attitude at 0.09."""
-
-
 def mag_mean_error(cg: ClassicalGraph, values: gtsam.Values) -> float | None:
     """Mean error of the graph's magnetometer field-heading factors at ``values`` (None without any)."""
     indices = cg.batches.family_indices("mag_field_heading")
@@ -321,18 +317,28 @@ def mag_mean_error(cg: ClassicalGraph, values: gtsam.Values) -> float | None:
 
 
 def _unwrap_heading(
-    rec: Recording, cg: ClassicalGraph, start: NavState, config: GraphConfig, attitude: np.ndarray, result: gtsam.Values, stats: dict, prefix: dict
+    rec: Recording,
+    cg: ClassicalGraph,
+    start: NavState,
+    config: GraphConfig,
+    attitude: np.ndarray,
+    result: gtsam.Values,
+    stats: dict,
+    prefix: dict,
+    before: float | None,
 ) -> tuple[gtsam.Values, dict, dict | None]:
     """A second solve where the first one, from the magnetometer-turned chained guess, left the
-    magnetometer factors far off (:data:`MAG_WRAP_MEAN_ERROR`): from the guess turned by the
+    magnetometer factors far off (``before``, :func:`mag_mean_error`, above
+    ``config.heading_restart_mag_error``; fresh 300-s recordings, seeds 9881-9884, classical +all,
+    ended at 0.0008-0.11, a 20-min walk, seed 9886, that had wrapped at 1.93): from the guess turned by the
     bias prefix's heading drift instead (``mag_heading_knot_s`` None). The magnetometer residuals
     are periodic in heading, so a solve can settle where the heading has turned a whole circle
     over minutes, every factor family worse than at the optimum (20-min walk, seed 9886: final
     cost 56 913 against 27 889). Keeps the solution of lower final cost on the graph (its
     magnetometer sigmas weighted by the kept solution's places); returns it, its LM statistics
     and what was done (None when the first solve looked sound)."""
-    before = mag_mean_error(cg, result)
-    if before is None or before <= MAG_WRAP_MEAN_ERROR:
+    threshold = config.heading_restart_mag_error
+    if before is None or threshold is None or before <= threshold:
         return result, stats, None
     alt_stats: dict = {}
     alt = _solve(cg, chained_values(rec, cg, start, replace(config, mag_heading_knot_s=None), attitude, prefix), config, alt_stats)
@@ -342,7 +348,7 @@ def _unwrap_heading(
     weight_mag_by_place(cg, np.array([kept.atPose3(X(k)).translation() for k in range(len(cg.kf_t))]), config)
     kept_stats = {**(alt_stats if keep_alt else stats), "error": graph_error(cg.graph, kept, cg.batches)}
     kept_stats["iterations"] = stats["iterations"] + alt_stats["iterations"]
-    restart = {"mag_mean_error": before, "kept": "prefix guess" if keep_alt else "first", "first_error": first_error, "prefix_error": alt_stats["error"]}
+    restart = {"kept": "prefix guess" if keep_alt else "first", "first_error": first_error, "prefix_error": alt_stats["error"]}
     return kept, kept_stats, restart
 
 
