@@ -393,8 +393,12 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
 def _keyframe_pressure(baro: BaroStream, kf_t: np.ndarray, keyframe_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """Mean pressure (Pa) over each keyframe's 1/keyframe_hz window and whether it has samples."""
     half = 0.5 / keyframe_hz
-    pressure = np.array([_window_mean(baro.t, baro.pressure, t - half, t + half) for t in kf_t])
-    counts = np.searchsorted(baro.t, kf_t + half) - np.searchsorted(baro.t, kf_t - half)
+    lo, hi = np.searchsorted(baro.t, kf_t - half), np.searchsorted(baro.t, kf_t + half)
+    counts = hi - lo
+    p0 = float(baro.pressure[0])  # sums of the offsets from it keep the cumulative sums small
+    csum = np.concatenate([[0.0], np.cumsum(baro.pressure - p0)])
+    mean = p0 + (csum[hi] - csum[lo]) / np.maximum(counts, 1)
+    pressure = np.where(counts > 0, mean, np.interp(kf_t, baro.t, baro.pressure))
     return pressure, counts > 0
 
 
@@ -479,8 +483,3 @@ def _add_mag(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> No
                 cg.graph, X(k), PSI0_KEY, HARD_IRON_KEY, rec.mag.field[j], R_B_S, config.mag_sigma_rad, config.mag_robust
             )
             cg.keyframe_factors[k].append(index)
-
-
-def _window_mean(t: np.ndarray, x: np.ndarray, a: float, b: float) -> float:
-    sel = (t >= a) & (t < b)
-    return float(x[sel].mean()) if sel.any() else float(np.interp(0.5 * (a + b), t, x))

@@ -160,14 +160,14 @@ def imu_attitude(
     bias_key = np.empty((len(keys), 3))
     bias = np.zeros(3)
     f_lp = None
-    ez = np.array([0.0, 0.0, 1.0])
     for s, (k0, k1) in enumerate(zip(keys, ends)):
         R_key[s], bias_key[s] = R, bias  # the step's samples: R Q[k0]^T Q[k] Exp(-bias (t_k - t_k0)), after the loop
         last = R @ (Q[k0].T @ Q[k1 - 1]) @ _rodrigues(-bias * (t[k1 - 1] - t[k0]))
         T = max(t[k1 - 1] - t[k0], 1e-3)
         f_W = R @ (Q[k0].T @ f_mean[s])
         f_lp = f_W if f_lp is None else f_lp + min(1.0, T / TILT_TAU_S) * (f_W - f_lp)
-        c = np.cross(f_lp / max(np.linalg.norm(f_lp), 1e-9), ez)
+        u = f_lp / max(np.linalg.norm(f_lp), 1e-9)
+        c = np.array([u[1], -u[0], 0.0])  # u x e_z
         bias = bias - BIAS_GAIN * T * (last.T @ c)
         R = _rodrigues(TILT_GAIN * T * c) @ last
         if k1 < n:

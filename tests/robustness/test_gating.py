@@ -7,7 +7,7 @@ import pytest
 
 import factors
 from mario_fg.graph import gating
-from mario_fg.graph.builder import _window_mean, keyframe_times
+from mario_fg.graph.builder import _keyframe_pressure, keyframe_times
 from mario_fg.preprocess.time_offset import estimate_time_offset
 from mario_fg.sim import simulate_recording
 from mario_fg.sim.config import SimConfig
@@ -58,7 +58,7 @@ def test_hard_iron_fit_recovers_the_offset_across_up_and_holds_the_rest_at_zero(
 
 def baro_flags(rec):
     kf = keyframe_times(rec, 10.0)
-    p = np.array([_window_mean(rec.baro.t, rec.baro.pressure, t - 0.05, t + 0.05) for t in kf])
+    p = _keyframe_pressure(rec.baro, kf, 10.0)[0]
     return kf, gating.baro_step_intervals(kf, factors.isa_altitude_from_pressure(p), rec.imu, 6.0, 0.3)
 
 
