@@ -14,7 +14,9 @@ the same code varied by 20-50 % with the host's load, which only adds time). x r
 initial guess, peak RSS of the worker, ATE and heading RMSE of every run (also in the plot),
 so that no speed-up hides an accuracy loss. With ``--cli`` each run also times one ``mario-fg
 estimate`` process on the recording written to disk (CPU of the child: imports, model loading,
-reading and writing included; ``cli_cpu_s``, the least over the repeats).
+reading and writing included; ``cli_cpu_s``, the least over the repeats; ``cli_peak_rss_mb``, that
+process's peak RSS, the largest over the repeats: the worker's own ``peak_rss_mb`` also holds the
+simulated recording with its ground truth, which a user's ``mario-fg estimate`` does not build).
 """
 
 from __future__ import annotations
@@ -56,9 +58,10 @@ def parse_variant(variant: str) -> tuple[str, str, str, dict]:
     return method, backbone, sensors, overrides
 
 
-def _cli_cpu(rec, method: str, backbone: str, sensors: str) -> float:
-    """CPU seconds (user + system) of one ``mario-fg estimate`` process on ``rec`` written to disk
-    (benchmark protocol, one thread): imports, model loading, reading and writing included."""
+def _cli_run(rec, method: str, backbone: str, sensors: str) -> tuple[float, float]:
+    """CPU seconds (user + system) and peak RSS (MB) of one ``mario-fg estimate`` process on ``rec``
+    written to disk (benchmark protocol, one thread): imports, model loading, reading and writing
+    included; the peak is the process's own (``ru_maxrss`` of the children, the run's only child)."""
     from mario_fg.data.h5format import save_recording
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -69,7 +72,7 @@ def _cli_cpu(rec, method: str, backbone: str, sensors: str) -> float:
                "--init-from-truth", "--out", str(Path(tmp) / "est.tum")]
         subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), after.ru_maxrss / 1024.0
 
 
 def _run(args: tuple[str, str, str, dict, float, int, str, bool]) -> dict:
@@ -92,7 +95,7 @@ def _run(args: tuple[str, str, str, dict, float, int, str, bool]) -> dict:
     cpu = time.process_time() - c0
     metrics = score(est.trajectory, rec)
     solver = getattr(est.solution, "solver", None) or {}
-    cli = _cli_cpu(rec, method, backbone, sensors) if cli_run and not overrides else None
+    cli_cpu, cli_rss = _cli_run(rec, method, backbone, sensors) if cli_run and not overrides else (None, None)
     return {
         "method": method,
         "backbone": backbone,
@@ -103,7 +106,8 @@ def _run(args: tuple[str, str, str, dict, float, int, str, bool]) -> dict:
         "seed": seed,
         "scenario": scenario,
         "cpu_s": cpu,
-        "cli_cpu_s": cli,
+        "cli_cpu_s": cli_cpu,
+        "cli_peak_rss_mb": cli_rss,
         "stages_cpu_s": est.cpu_timings,
         "solver": solver,
         "peak_rss_mb": peak_rss_mb(),
@@ -199,6 +203,8 @@ def least(rs: list[dict]) -> dict:
     cli = [r["cli_cpu_s"] for r in rs if r.get("cli_cpu_s") is not None]
     run["cli_cpu_s"], run["cli_cpu_s_repeats"] = (min(cli), cli) if cli else (None, [])
     run["cli_x_real_time"] = run["duration_s"] / run["cli_cpu_s"] if cli else None
+    rss = [r["cli_peak_rss_mb"] for r in rs if r.get("cli_peak_rss_mb") is not None]
+    run["cli_peak_rss_mb"] = max(rss) if rss else None
     run["stages_cpu_s"] = {k: min(r["stages_cpu_s"][k] for r in rs) for k in run["stages_cpu_s"]}
     run["x_real_time"] = run["duration_s"] / run["cpu_s"]
     run["stages_x_real_time"] = {k: (run["duration_s"] / v if v > 0 else None) for k, v in run["stages_cpu_s"].items()}
