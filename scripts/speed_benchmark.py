@@ -15,7 +15,7 @@ initial guess, peak RSS of the worker, ATE and heading RMSE of every run (also i
 so that no speed-up hides an accuracy loss. With ``--cli`` each run also times one ``mario-fg
 estimate`` process on the recording written to disk (CPU of the child: imports, model loading,
 reading and writing included; ``cli_cpu_s``, the least over the repeats; ``cli_peak_rss_mb``, that
-process's peak RSS, the largest over the repeats: the worker's own ``peak_rss_mb`` also holds the
+process's peak RSS (its ``VmHWM``), the largest over the repeats: the worker's own ``peak_rss_mb`` also holds the
 simulated recording with its ground truth, which a user's ``mario-fg estimate`` does not build).
 """
 
@@ -58,21 +58,35 @@ def parse_variant(variant: str) -> tuple[str, str, str, dict]:
     return method, backbone, sensors, overrides
 
 
-def _cli_run(rec, method: str, backbone: str, sensors: str) -> tuple[float, float]:
-    """CPU seconds (user + system) and peak RSS (MB) of one ``mario-fg estimate`` process on ``rec``
-    written to disk (benchmark protocol, one thread): imports, model loading, reading and writing
-    included; the peak is the process's own (``ru_maxrss`` of the children, the run's only child)."""
+_CLI_WITH_PEAK = (
+    "import sys\n"
+    "from mario_fg.cli import main\n"
+    "rc = main(sys.argv[2:])\n"
+    "hwm = [line.split()[1] for line in open('/proc/self/status') if line.startswith('VmHWM:')]\n"
+    "open(sys.argv[1], 'w').write(hwm[0] if hwm else '')\n"
+    "sys.exit(rc)\n"
+)
+"""``mario-fg`` run in-process by a child Python, which then writes its peak RSS (``VmHWM``, KiB) to
+``argv[1]``: ``ru_maxrss`` of a child counts the parent's memory copied at the fork before its exec."""
+
+
+def _cli_run(rec, method: str, backbone: str, sensors: str) -> tuple[float, float | None]:
+    """CPU seconds (user + system) and peak RSS (MB; None where ``/proc`` is missing) of one
+    ``mario-fg estimate`` process on ``rec`` written to disk (benchmark protocol, one thread):
+    imports, model loading, reading and writing included."""
     from mario_fg.data.h5format import save_recording
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "rec.h5"
         save_recording(rec, path)
+        peak = Path(tmp) / "peak_kib"
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cmd = [sys.executable, "-m", "mario_fg", "estimate", str(path), "--method", method, "--backbone", backbone, "--sensors", sensors,
+        cmd = [sys.executable, "-c", _CLI_WITH_PEAK, str(peak), "estimate", str(path), "--method", method, "--backbone", backbone, "--sensors", sensors,
                "--init-from-truth", "--out", str(Path(tmp) / "est.tum")]
         subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), after.ru_maxrss / 1024.0
+        kib = peak.read_text().strip() if peak.exists() else ""
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), (float(kib) / 1024.0 if kib else None)
 
 
 def _run(args: tuple[str, str, str, dict, float, int, str, bool]) -> dict:
