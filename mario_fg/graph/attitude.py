@@ -32,15 +32,16 @@ def attitude_at(rec: Recording, start: NavState, t: np.ndarray, source: str = "o
     """(n, 3, 3) R_W_B of the attitude estimate ``source`` at times ``t`` (s), anchored to ``start.q``:
     ``orient`` (the orientation smoother, IMU + magnetometer) or ``imu`` (the primary IMU's
     complementary filter, gyro + accelerometer; ``nets.features.estimated_attitude``), computed on
-    the 200 Hz network grid from the sensors alone (never the recording's ground truth).
+    the 200 Hz grid of the streams the source reads (never the recording's ground truth).
 
-    ``R_200hz``: that attitude on the grid if the caller already has it
-    (``nets.features.recording_streams(...).R``), else computed.
+    ``R_200hz``: that attitude on the network grid (``nets.features.recording_streams(...).R``,
+    over the span common to all of ``rec``'s streams) if the caller already has it, else computed.
     """
     from mario_fg.nets.features import RATE_HZ, estimated_attitude
 
     if R_200hz is None:
-        rs = resample(replace(rec, ground_truth=None), RATE_HZ)
+        rec = replace(rec, imu2=None, baro=None, mag=rec.mag if source == "orient" else None, ground_truth=None)  # what the source reads
+        rs = resample(rec, RATE_HZ)
         R_200hz = estimated_attitude(source, rs.t, rs.imu.gyro, rs.imu.accel, rs.mag, None, start.q)
     R = R_200hz
     idx = np.clip(np.rint((t - common_span(rec)[0]) * RATE_HZ).astype(int), 0, len(R) - 1)
