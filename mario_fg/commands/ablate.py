@@ -15,7 +15,7 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = AblateConfig(
         variants=tuple(args.variants), backbones=tuple(args.backbones), sensor_sets=tuple(args.sensors),
-        ablation_models=tuple(args.ablation_models), root=args.data, sequences=args.sequences, per_subject=args.per_subject, duration=args.duration,
+        ablation_models=tuple(m for m in args.ablation_models if m != "none"), root=args.data, sequences=args.sequences, per_subject=args.per_subject, duration=args.duration,
         keyframe_hz=args.keyframe_hz, backend=args.backend, workers=args.workers, cache_dir=args.cache,
         out=args.out, figures=args.figures, refresh=args.refresh, compute=not args.no_compute, progress=not args.quiet,
     )
@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS), help="estimator variants (default: all four)")
     p.add_argument("--backbones", nargs="+", choices=BACKBONE_ORDER, default=list(BACKBONE_ORDER), help="backbones (default: all four)")
     p.add_argument("--sensors", nargs="+", choices=SENSOR_ORDER, default=list(SENSOR_ORDER), help="sensor sets (default: all six)")
-    p.add_argument("--ablation-models", nargs="*", default=list(ABLATION_MODELS), help="fusion / gravity ablation models (default: %(default)s; none: no table)")
+    p.add_argument("--ablation-models", nargs="*", default=list(ABLATION_MODELS), help="fusion / gravity ablation models (default: %(default)s; none, or the flag alone: no table)")
     p.add_argument("--data", default="", help="benchmark folder with test_list.txt (default: the shipped weights' simulated benchmark)")
     p.add_argument("--sequences", type=int, default=0, help="first N test recordings (default: 0 = all)")
     p.add_argument("--per-subject", type=int, default=0, help="at most N test recordings per simulated person (default: 0 = all)")

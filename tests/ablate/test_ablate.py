@@ -155,3 +155,19 @@ def test_split_sequences_per_subject_keeps_the_first_of_each_person(tmp_path):
     assert [s.name for s in split_sequences(tmp_path, per_subject=1)] == [names[0], names[2], names[4]]
     assert [s.name for s in split_sequences(tmp_path, count=2, per_subject=1)] == [names[0], names[2]]
     assert len(split_sequences(tmp_path)) == 5
+
+
+def test_ablation_models_none_means_no_ablation_table(monkeypatch, tmp_path):
+    import mario_fg.ablate as ablate_pkg
+    from mario_fg.cli import main
+
+    seen = {}
+
+    def fake_run(cfg, command, figures):
+        seen["cfg"] = cfg
+        return {"timing": {"tasks_ok": 0, "tasks": 0, "computed_this_run": 0, "wall_s_this_run": 0.0}}
+
+    monkeypatch.setattr(ablate_pkg, "run_ablation", fake_run)
+    for flag in (["--ablation-models", "none"], ["--ablation-models"]):
+        assert main(["ablate", *flag, "--out", str(tmp_path / "t"), "--quiet"]) == 0
+        assert seen["cfg"].ablation_models == ()
