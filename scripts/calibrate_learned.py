@@ -228,6 +228,16 @@ def _report(cal: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def keep_unchanged(old: dict, new: dict) -> dict:
+    """``new``'s entries, each replaced by ``old``'s where only the command differs: a model whose
+    figures a rerun reproduced keeps the record (and command) that made them, so that results made
+    with it (``mario-fg ablate``'s cells, which compare the entries they read) stay current."""
+    def figures(entry: dict | None) -> dict | None:
+        return None if entry is None else {k: v for k, v in entry.items() if k != "command"}
+
+    return {name: old[name] if figures(old.get(name)) == figures(entry) else entry for name, entry in new.items()}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--recordings", type=int, default=2, help="validation recordings for the fit (every second one of the split)")
@@ -272,7 +282,7 @@ def main() -> int:
         kept[CALIBRATION_NAME] = {**calibrate_gait(fit_recordings("imu")), "attitude": "imu", "command": command, "recordings": [f.name for f in files]}
         print("gait", kept[CALIBRATION_NAME], flush=True)
     data = f"the benchmark protocol (mario_fg.sim.benchmark.PROTOCOL), split val, keyframes {KEYFRAME_HZ:g} Hz"
-    cal = {"data": data, "models": {**kept, **models}, "overlap_selection": {**old.get("overlap_selection", {}), **selection}}
+    cal = {"data": data, "models": {**kept, **keep_unchanged(old.get("models", {}), models)}, "overlap_selection": {**old.get("overlap_selection", {}), **selection}}
     write_text_atomic(CALIBRATION_FILE, json.dumps(cal, indent=2) + "\n")
     out = Path(__file__).resolve().parent.parent / "results" / "learned_calibration"
     write_report(out, cal, _report(cal))
