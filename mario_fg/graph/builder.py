@@ -368,7 +368,8 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         for k in np.flatnonzero(cg.stillness):
             add(factors.zero_velocity_factor(V(int(k) + 1), config.zupt_sigma), cg.interval_factors[k])
     drift_test = use_baro and config.baro_drift_test
-    win = pedestrian_windows(rec.imu, kf_t, config) if config.pedestrian or drift_test else None
+    up = gating.up_track(rec.imu) if config.pedestrian or drift_test or (use_mag and config.mag_gate_field) else None  # one pass for both readers
+    win = pedestrian_windows(rec.imu, kf_t, config, up=up) if config.pedestrian or drift_test else None
     if use_baro:
         baro, drift = rec.baro, np.zeros(n - 1, dtype=bool)
         if drift_test:
@@ -381,7 +382,7 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
     if use_baro:
         _add_baro(baro, rec.imu, drift, cg, config, add)
     if use_mag:
-        _add_mag(rec, cg, config, add)
+        _add_mag(rec, cg, config, add, up)
     if config.attitude_prior and use_mag:
         for k, factor in attitude_prior_factors(
             rec, start, kf_t, config.attitude_prior_sigma_deg, config.attitude_prior_every_s, attitude_200hz
@@ -464,11 +465,11 @@ def _add_baro(baro: BaroStream, imu: ImuStream, drift: np.ndarray, cg: Classical
         add(factors.random_walk_factor(baro_bias_key(k - 1), baro_bias_key(k), rw, dt), bucket)
 
 
-def _add_mag(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add) -> None:
+def _add_mag(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add, up_B: gating.UpTrack | None) -> None:
     R_B_S = rec.mag.T_B_S[:3, :3]
     keep = _mag_gate(rec, config)
     if config.mag_gate_field:
-        up = gating.up_in_body(rec.imu, rec.mag.t)
+        up = (up_B or gating.up_track(rec.imu)).at(rec.mag.t)
         gate = gating.mag_field_gate(rec.mag.field, R_B_S, up, config.mag_gate_norm_tol_frac, config.mag_gate_dip_tol_deg)
         cg.detections["mag_rejected_by_field_gate"] = int((keep & ~gate.keep).sum())
         keep &= gate.keep

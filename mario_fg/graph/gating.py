@@ -89,13 +89,27 @@ def hard_iron_fit(field_S: np.ndarray, up_S: np.ndarray, prior_sigma_ut: float =
     return sol[:3]
 
 
-def up_in_body(imu: ImuStream, t: np.ndarray, tau_s: float = 2.0, rate_hz: float = 100.0) -> np.ndarray:
-    """Unit up direction in B (N,3) at times ``t``: a complementary filter of gyro and accelerometer.
+@dataclass
+class UpTrack:
+    """The up direction in B of :func:`up_track`'s filter: unit vectors ``up`` (M,3) at the bin midpoints ``mid`` (M,) s."""
+
+    mid: np.ndarray
+    up: np.ndarray
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        """Unit up direction in B (N,3) at times ``t`` (s), interpolated."""
+        up = np.column_stack([np.interp(t, self.mid, self.up[:, k]) for k in range(3)])
+        return up / np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-9)
+
+
+def up_track(imu: ImuStream, tau_s: float = 2.0, rate_hz: float = 100.0) -> UpTrack:
+    """The up direction in B over ``imu``: a complementary filter of gyro and accelerometer.
 
     At ``rate_hz`` the up vector is carried by the angular rate (du/dt = -w x u) and pulled
     toward the specific-force direction with time constant ``tau_s``: head accelerations
     (a 1 s mean of the specific force is off by up to ~7 deg in turns) average out, and a
-    gyro bias b tilts it by only ~b tau.
+    gyro bias b tilts it by only ~b tau. One pass serves every reader of the same IMU
+    (the graph builder's magnetometer gate and pedestrian model: 0.5 CPU-s each on 20 min).
     """
     R = imu.T_B_S[:3, :3]
     dt = 1.0 / rate_hz
@@ -109,13 +123,16 @@ def up_in_body(imu: ImuStream, t: np.ndarray, tau_s: float = 2.0, rate_hz: float
     f_dir = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-9)
     u = f_dir[:20].mean(axis=0)
     out = _complementary(w, f_dir, u / np.linalg.norm(u), dt, min(dt / tau_s, 1.0))
-    mid = 0.5 * (edges[1:] + edges[:-1])
-    up = np.column_stack([np.interp(t, mid, out[:, k]) for k in range(3)])
-    return up / np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-9)
+    return UpTrack(mid=0.5 * (edges[1:] + edges[:-1]), up=out)
+
+
+def up_in_body(imu: ImuStream, t: np.ndarray, tau_s: float = 2.0, rate_hz: float = 100.0) -> np.ndarray:
+    """Unit up direction in B (N,3) at times ``t``: :func:`up_track` there."""
+    return up_track(imu, tau_s, rate_hz).at(t)
 
 
 def _complementary(w: np.ndarray, f_dir: np.ndarray, u0: np.ndarray, dt: float, alpha: float) -> np.ndarray:
-    """The filter of :func:`up_in_body` (N,3) from ``u0``: per step u <- u - (w x u) dt, then
+    """The filter of :func:`up_track` (N,3) from ``u0``: per step u <- u - (w x u) dt, then
     u <- u + alpha (f_dir - u), normalised. The recursion is sequential (the normalisation makes
     it nonlinear), so it runs on Python floats: ``np.cross`` and ``np.linalg.norm`` on (3,) arrays
     cost 41 us a step (0.25 CPU-s per 60 s of recording at 100 Hz), these 2.6 us, same result."""

@@ -6,7 +6,7 @@ What the field uses for head- or body-worn IMUs without learning (pedestrian dea
 
 * **Vertical specific force** a_v = f_B . u_B - g (m/s^2) at 100 Hz: the primary IMU at the body
   origin, averaged in 10 ms bins, along the up direction u_B of the gyro/accelerometer
-  complementary filter (``graph.gating.up_in_body``), low-passed at ``ped_lowpass_hz``.
+  complementary filter (``graph.gating.up_track``), low-passed at ``ped_lowpass_hz``.
 * **Steps**: peaks of a_v (one per foot strike) higher than ``ped_peak_mps2`` and at least
   ``ped_min_step_s`` apart, kept only in runs of at least ``ped_min_run_steps`` with a steady
   cadence (each step interval at most ``ped_max_step_s`` and within a factor
@@ -57,7 +57,7 @@ from gtsam.symbol_shorthand import V, X
 import factors
 from mario_fg.data.recording import BaroStream, ImuStream
 from mario_fg.graph.config import GraphConfig
-from mario_fg.graph.gating import fill_bins, in_hole, up_in_body
+from mario_fg.graph.gating import UpTrack, fill_bins, in_hole, up_track
 from mario_fg.preprocess.baro import moving_average, pressure_to_altitude
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
@@ -95,8 +95,9 @@ class PedestrianSignals:
     measured: np.ndarray
 
 
-def pedestrian_signals(imu: ImuStream, config: GraphConfig) -> PedestrianSignals:
-    """Vertical and horizontal specific force, yaw and step times of ``imu`` (see the module docstring)."""
+def pedestrian_signals(imu: ImuStream, config: GraphConfig, up: UpTrack | None = None) -> PedestrianSignals:
+    """Vertical and horizontal specific force, yaw and step times of ``imu`` (see the module docstring);
+    ``up``: ``imu``'s :func:`~mario_fg.graph.gating.up_track` if the caller has it."""
     from scipy.signal import butter, filtfilt, find_peaks  # here, not at import: 0.6 s the learned graphs never need
 
     body = imu_at_body_origin(imu)
@@ -110,7 +111,7 @@ def pedestrian_signals(imu: ImuStream, config: GraphConfig) -> PedestrianSignals
         means.append(fill_bins((c[idx[1:]] - c[idx[:-1]]) / count, empty))
     f, w = means
     t = 0.5 * (edges[1:] + edges[:-1])
-    up = up_in_body(imu, t)
+    up = (up or up_track(imu)).at(t)
     a_v = np.einsum("ij,ij->i", f, up) - GRAVITY
     yaw = np.cumsum(np.einsum("ij,ij->i", w, up)) / RATE_HZ
     x_h = FORWARD_B - up * (up @ FORWARD_B)[:, None]
@@ -246,10 +247,12 @@ class PedestrianWindows:
     forward_m: np.ndarray
 
 
-def pedestrian_windows(imu: ImuStream, kf_t: np.ndarray, config: GraphConfig, baro: BaroStream | None = None) -> PedestrianWindows:
+def pedestrian_windows(
+    imu: ImuStream, kf_t: np.ndarray, config: GraphConfig, baro: BaroStream | None = None, up: UpTrack | None = None
+) -> PedestrianWindows:
     """Steps, stillness, stairs (with ``baro``, :func:`with_stairs`) and walking direction over
-    non-overlapping ``ped_window_s`` windows of keyframes ``kf_t`` (s)."""
-    sig = pedestrian_signals(imu, config)
+    non-overlapping ``ped_window_s`` windows of keyframes ``kf_t`` (s) (``up``: see :func:`pedestrian_signals`)."""
+    sig = pedestrian_signals(imu, config, up)
     per = max(int(round(config.ped_window_s / float(np.median(np.diff(kf_t))))), 1) if len(kf_t) > 1 else 1
     starts = np.arange(0, len(kf_t) - per, per)
     pairs = [(int(i), int(i + per)) for i in starts]
