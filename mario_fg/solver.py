@@ -126,6 +126,26 @@ class _Problem:
         return lin
 
 
+class _LazyOrderings(Sequence):
+    """Orderings, each either a ``gtsam.Ordering`` or a function making one, made on first use and
+    kept: the fallback COLAMD of a whole graph (0.24 CPU-s on a 20-min classical graph) is only
+    needed where Cholesky fails on every ordering before it."""
+
+    def __init__(self, items: list) -> None:
+        self._items = items
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(len(self))[i]]
+        item = self._items[i]
+        if callable(item):
+            item = self._items[i] = item()
+        return item
+
+
 def graph_error(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, batched: Batched | None = None) -> float:
     """The error of ``graph`` at ``values`` (``batched``'s factors evaluated in batches), as :func:`levenberg_marquardt` counts it."""
     return _Problem(graph, values, batched).error(values)
@@ -157,7 +177,7 @@ def levenberg_marquardt(
     keyframe graphs pass ``graph.ordering.keyframe_orderings``).
     """
     stats = {} if stats is None else stats
-    orderings = [*orderings, gtsam.Ordering.ColamdNonlinearFactorGraph(graph)]
+    orderings = _LazyOrderings([*orderings, lambda: gtsam.Ordering.ColamdNonlinearFactorGraph(graph)])
     problem = _Problem(graph, values, batched)
     err = problem.error(values)
     lam, nu = LAMBDA_INITIAL, 2.0

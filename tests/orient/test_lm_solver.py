@@ -139,3 +139,18 @@ def test_after_a_cholesky_failure_the_solves_of_one_run_go_to_qr():
     stats: dict = {}
     solver.levenberg_marquardt(graph, values, 30, 1e-9, stats)
     assert stats["qr"] is False
+
+
+def test_the_fallback_ordering_is_made_only_when_needed():
+    from mario_fg.solver import _LazyOrderings
+
+    made = []
+
+    def fallback():
+        made.append(1)
+        return "colamd"
+
+    orderings = _LazyOrderings(["first", fallback])
+    assert len(orderings) == 2 and orderings[0] == "first" and not made
+    assert orderings[-1] == "colamd" and orderings[1] == "colamd" and made == [1]
+    assert orderings[:] == ["first", "colamd"] and made == [1]
