@@ -137,9 +137,7 @@ class _LazyOrderings(Sequence):
     def __len__(self) -> int:
         return len(self._items)
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[j] for j in range(len(self))[i]]
+    def __getitem__(self, i: int):
         item = self._items[i]
         if callable(item):
             item = self._items[i] = item()

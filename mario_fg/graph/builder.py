@@ -368,8 +368,9 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
         for k in np.flatnonzero(cg.stillness):
             add(factors.zero_velocity_factor(V(int(k) + 1), config.zupt_sigma), cg.interval_factors[k])
     drift_test = use_baro and config.baro_drift_test
-    up = gating.up_track(rec.imu) if config.pedestrian or drift_test or (use_mag and config.mag_gate_field) else None  # one pass for both readers
-    win = pedestrian_windows(rec.imu, kf_t, config, up=up) if config.pedestrian or drift_test else None
+    pedestrian = config.pedestrian or drift_test
+    up = gating.up_track(rec.imu) if pedestrian or (use_mag and config.mag_gate_field) else None  # one pass for both readers
+    win = pedestrian_windows(rec.imu, kf_t, config, up=up) if pedestrian else None
     if use_baro:
         baro, drift = rec.baro, np.zeros(n - 1, dtype=bool)
         if drift_test:
@@ -466,10 +467,11 @@ def _add_baro(baro: BaroStream, imu: ImuStream, drift: np.ndarray, cg: Classical
 
 
 def _add_mag(rec: Recording, cg: ClassicalGraph, config: GraphConfig, add, up_B: gating.UpTrack | None) -> None:
+    """The magnetometer's field-heading factors; ``up_B``: the primary IMU's up track (given whenever ``config.mag_gate_field``)."""
     R_B_S = rec.mag.T_B_S[:3, :3]
     keep = _mag_gate(rec, config)
     if config.mag_gate_field:
-        up = (up_B or gating.up_track(rec.imu)).at(rec.mag.t)
+        up = up_B.at(rec.mag.t)
         gate = gating.mag_field_gate(rec.mag.field, R_B_S, up, config.mag_gate_norm_tol_frac, config.mag_gate_dip_tol_deg)
         cg.detections["mag_rejected_by_field_gate"] = int((keep & ~gate.keep).sum())
         keep &= gate.keep

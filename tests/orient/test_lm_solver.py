@@ -153,4 +153,4 @@ def test_the_fallback_ordering_is_made_only_when_needed():
     orderings = _LazyOrderings(["first", fallback])
     assert len(orderings) == 2 and orderings[0] == "first" and not made
     assert orderings[-1] == "colamd" and orderings[1] == "colamd" and made == [1]
-    assert orderings[:] == ["first", "colamd"] and made == [1]
+    assert list(orderings) == ["first", "colamd"] and made == [1]
