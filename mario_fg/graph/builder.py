@@ -36,13 +36,13 @@ import factors
 from factors.batched import FactorBatches
 from mario_fg.data.recording import BaroStream, ImuStream, Recording
 from mario_fg.estimate.strapdown import NavState
-from mario_fg.geometry import rotation_from_wxyz
+from mario_fg.geometry import cross, rotation_from_wxyz
 from mario_fg.graph import gating
 from mario_fg.graph.attitude import attitude_prior_factors
 from mario_fg.graph.config import DEFAULT_IMU_NOISE, GraphConfig
 from mario_fg.graph.pedestrian import PedestrianWindows, add_pedestrian_factors, pedestrian_windows, quiet_intervals, with_stairs
 from mario_fg.preprocess.baro import altitude_to_pressure
-from mario_fg.preprocess.lever_arm import imu_at_body_origin
+from mario_fg.preprocess.lever_arm import body_origin_memo, imu_at_body_origin
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
 
 PSI0_KEY = gtsam.symbol("m", 0)
@@ -157,8 +157,8 @@ def midpoint_specific_force(accel: np.ndarray, gyro: np.ndarray, dt: np.ndarray)
     angle = np.linalg.norm(phi, axis=1, keepdims=True)
     s = np.where(angle > 1e-12, np.sin(angle) / np.maximum(angle, 1e-12), 1.0)
     c = np.where(angle > 1e-12, (1.0 - np.cos(angle)) / np.maximum(angle, 1e-12) ** 2, 0.5)
-    cross = np.cross(phi, accel)
-    return accel + s * cross + c * np.cross(phi, cross)
+    turn = cross(phi, accel)
+    return accel + s * turn + c * cross(phi, turn)
 
 
 def preintegrate(
@@ -186,13 +186,15 @@ def preintegrate(
     meas, dt, ends = interval_pieces(imu.t, np.hstack([imu.accel, imu.gyro]), kf_t, per)
     accel = midpoint_specific_force(meas[:, :3], meas[:, 3:], dt)
     pims = []
+    gyro, dts = meas[:, 3:], dt.tolist()
     for k, (a, b) in enumerate(zip(np.r_[0, ends[:-1]], ends)):
         special = gaps[k] or gyro_jumps[k] or accel_jumps[k]
         dt_k = float(kf_t[k + 1] - kf_t[k])
         p = widened_params(imu, scale, config, dt_k, gaps[k], gyro_jumps[k], accel_jumps[k]) if special else params
         pim = measurements(p, zero)
-        for f, w, d in zip(accel[a:b], meas[a:b, 3:], dt[a:b]):
-            pim.integrateMeasurement(f, w, float(d))
+        integrate = pim.integrateMeasurement
+        for f, w, d in zip(accel[a:b], gyro[a:b], dts[a:b]):
+            integrate(f, w, d)
         pims.append(pim)
     return Preintegrated(pims=pims, params=params, bias_walk=walk)
 
@@ -296,7 +298,14 @@ def build_graph(rec: Recording, start: NavState, config: GraphConfig, attitude_2
 
     ``attitude_200hz``: the orientation smoother's attitude on the network grid, when the caller
     has computed it already (the learned graphs), so the AHRS priors do not compute it again.
+    Each IMU is moved to the body origin once (``lever_arm.body_origin_memo``).
     """
+    with body_origin_memo():
+        return _assemble(rec, start, config, attitude_200hz)
+
+
+def _assemble(rec: Recording, start: NavState, config: GraphConfig, attitude_200hz: np.ndarray | None) -> ClassicalGraph:
+    """:func:`build_graph`'s work."""
     kf_t = keyframe_times(rec, config.keyframe_hz)
     if config.bridge_gaps:
         kf_t = gating.fill_gaps(kf_t, config.keyframe_hz)

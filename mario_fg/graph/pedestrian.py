@@ -56,6 +56,7 @@ from gtsam.symbol_shorthand import V, X
 
 import factors
 from mario_fg.data.recording import BaroStream, ImuStream
+from mario_fg.geometry import cross
 from mario_fg.graph.config import GraphConfig
 from mario_fg.graph.gating import UpTrack, fill_bins, in_hole, up_track
 from mario_fg.preprocess.baro import moving_average, pressure_to_altitude
@@ -116,7 +117,7 @@ def pedestrian_signals(imu: ImuStream, config: GraphConfig, up: UpTrack | None =
     yaw = np.cumsum(np.einsum("ij,ij->i", w, up)) / RATE_HZ
     x_h = FORWARD_B - up * (up @ FORWARD_B)[:, None]
     x_h /= np.maximum(np.linalg.norm(x_h, axis=1), 1e-9)[:, None]
-    y_h = np.cross(up, x_h)
+    y_h = cross(up, x_h)
     fx, fy = np.einsum("ij,ij->i", f, x_h), np.einsum("ij,ij->i", f, y_h)
     c, s = np.cos(yaw), np.sin(yaw)
     a_h = np.column_stack([c * fx - s * fy, s * fx + c * fy])

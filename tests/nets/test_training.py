@@ -73,10 +73,12 @@ def _ddp_worker(rank: int, world: int, port: int, x, y, out: str) -> None:
     compute_loss("tlio", net(shard), y[rank::world], epoch=1, nll_from_epoch=1).backward()
     if rank == 0:
         torch.save(_grads(model), out)
-    # both ranks leave together: a rank tearing gloo down while the other still works aborted
-    # it ("terminate called without an active exception") in one CI run
+    # both ranks leave together, then skip the interpreter's teardown: gloo's threads destroyed
+    # by static destructors at exit aborted a worker ("terminate called without an active
+    # exception") in 2 of 27 runs even after a barrier and destroy_process_group
     dist.barrier()
     dist.destroy_process_group()
+    os._exit(0)
 
 
 def test_ddp_gloo_two_processes_match_single_process(tiny_streams, tmp_path) -> None:
