@@ -70,9 +70,10 @@ class EstimatorSpec:
     ``backbone``: the network of the learned methods; ``model``: a shipped network to run
     instead of the one ``network_name`` selects (ablation models, ``network`` only);
     ``smoother`` (classical): batch, isam2 or fixed-lag with window ``lag_s`` (s);
-    ``keyframe_hz``: graph keyframe rate; ``imu_rate`` (batch graphs): a pose at every
+    ``keyframe_hz``: graph keyframe rate (None: the base graph settings' own, :meth:`keyframe_rate`);
+    ``imu_rate`` (batch graphs): a pose at every
     primary-IMU sample; ``init_from_truth``: the benchmark protocol's true start state;
-    ``graph``: base graph settings (``keyframe_hz`` and ``sensors`` override it; default
+    ``graph``: base graph settings (``keyframe_hz``, when given, and ``sensors`` override it; default
     ``CLASSICAL`` for the classical graph, ``GraphConfig()`` for the learned ones);
     ``covariances`` (batch graphs): marginal covariances of the keyframe poses and velocities;
     ``attitude``: the networks' test-time attitude (:data:`ATTITUDES`); ``calibration``: a
@@ -86,7 +87,7 @@ class EstimatorSpec:
     model: str = ""
     smoother: str = "batch"
     lag_s: float = 5.0
-    keyframe_hz: float = 10.0
+    keyframe_hz: float | None = None
     imu_rate: bool = False
     init_from_truth: bool = False
     graph: GraphConfig | None = None
@@ -104,7 +105,7 @@ class EstimatorSpec:
             raise InputError(f"unknown backbone {self.backbone!r}; choose one of {', '.join(BACKBONES)}")
         if self.smoother not in SMOOTHERS:
             raise InputError(f"unknown smoother {self.smoother!r}; choose one of {', '.join(SMOOTHERS)}")
-        if not (np.isfinite(self.keyframe_hz) and self.keyframe_hz > 0):
+        if self.keyframe_hz is not None and not (np.isfinite(self.keyframe_hz) and self.keyframe_hz > 0):
             raise InputError(f"keyframe rate {self.keyframe_hz!r} Hz must be a finite number > 0")
         if not (np.isfinite(self.lag_s) and self.lag_s > 0):
             raise InputError(f"fixed-lag window {self.lag_s!r} s must be a finite number > 0")
@@ -123,6 +124,15 @@ class EstimatorSpec:
             raise InputError(f"calibration file {self.calibration}: not found")
         if self.model and self.method != "network":
             raise InputError(f"model '{self.model}' runs with method 'network' only, not {self.method}")
+
+    def base_graph(self) -> GraphConfig:
+        """The graph settings ``keyframe_hz`` and ``sensors`` are applied to: ``graph``, else the method's default."""
+        return self.graph or (CLASSICAL if self.method == "classical" else GraphConfig())
+
+    def keyframe_rate(self) -> float:
+        """The graph's keyframe rate (Hz): ``keyframe_hz`` if given, else the base graph's
+        (``CLASSICAL``'s 5 Hz, ``GraphConfig``'s 10 Hz for the learned graphs; graph/config.py)."""
+        return float(self.keyframe_hz) if self.keyframe_hz is not None else self.base_graph().keyframe_hz
 
     def network_name(self) -> str | None:
         """The shipped network this spec runs (None for strapdown and classical)."""
@@ -181,10 +191,11 @@ def _check_recording(rec: Recording, spec: EstimatorSpec) -> None:
     n = len(rec.imu.t)
     if n < 2:
         raise InputError(f"recording has {n} primary IMU sample(s); {spec.method} needs at least 2")
-    if spec.method != "strapdown" and rec.duration < 1.0 / spec.keyframe_hz:
+    rate = spec.keyframe_rate()
+    if spec.method != "strapdown" and rec.duration < 1.0 / rate:
         raise InputError(
-            f"recording lasts {rec.duration:.3f} s, too short for one keyframe interval at --keyframe-hz {spec.keyframe_hz:g} "
-            f"({1.0 / spec.keyframe_hz:.3f} s); raise --keyframe-hz or give a longer recording"
+            f"recording lasts {rec.duration:.3f} s, too short for one keyframe interval at --keyframe-hz {rate:g} "
+            f"({1.0 / rate:.3f} s); raise --keyframe-hz or give a longer recording"
         )
     if spec.network_name() is not None:
         from mario_fg.nets.features import RATE_HZ
@@ -320,9 +331,8 @@ def estimate(recording: Recording, spec: EstimatorSpec, progress: bool = False) 
 
 def _graph_config(spec: EstimatorSpec) -> GraphConfig:
     """The spec's graph settings: its base config, keyframe rate and analytic sensors."""
-    base = spec.graph or (CLASSICAL if spec.method == "classical" else GraphConfig())
     analytic = spec.sensors if spec.graph_gets_sensors() else "base"
-    return replace(base, keyframe_hz=spec.keyframe_hz, sensors=auxiliary_sensors(analytic))
+    return replace(spec.base_graph(), keyframe_hz=spec.keyframe_rate(), sensors=auxiliary_sensors(analytic))
 
 
 def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress: bool, stage: Stages) -> Estimate:
@@ -351,7 +361,7 @@ def _batch_graph(rec: Recording, spec: EstimatorSpec, start: NavState, progress:
         kf_attitude = streams.R[np.clip(keyframe_samples(cg.kf_t, rec), 0, len(streams.R) - 1)]  # the chained guess's attitude
 
         with stage("learned"):
-            add_learned_factors(cg, rec, start, _shipped(spec.network_name(), spec), spec.keyframe_hz, streams, _calibration_file(spec))
+            add_learned_factors(cg, rec, start, _shipped(spec.network_name(), spec), config.keyframe_hz, streams, _calibration_file(spec))
         if spec.graph_gets_sensors() and gait_cues(spec.sensors):
             from mario_fg.graph.gait import add_gait_factors
 

@@ -47,12 +47,12 @@ def run(args: argparse.Namespace) -> int:
     if streams_from_disk(spec, args.recording):
         source = FileWindows(args.recording, ground_truth=spec.init_from_truth)
         imu_t = source.imu_t
-        _check_keyframe_rate(args.keyframe_hz, imu_t)
+        _check_keyframe_rate(spec.keyframe_rate(), imu_t)
         result = estimate_windows(source, spec, progress=not args.quiet)
     else:
         rec = load_any(args.recording, ground_truth=spec.init_from_truth)
         imu_t = rec.imu.t
-        _check_keyframe_rate(args.keyframe_hz, imu_t)
+        _check_keyframe_rate(spec.keyframe_rate(), imu_t)
         result = estimate(rec, spec, progress=not args.quiet)
     wall = time.perf_counter() - t0
     write_trajectory(args.out, result.trajectory)
@@ -91,7 +91,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backbone", choices=BACKBONES, default="tlio", help="network backbone (default: tlio)")
     p.add_argument("--smoother", choices=SMOOTHERS, default="batch", help="smoother for graph methods (default: batch)")
     p.add_argument("--lag", type=positive_float, default=5.0, help="window of the fixed-lag smoother, s (default: 5)")
-    p.add_argument("--keyframe-hz", type=KEYFRAME_HZ, default=10.0, help="keyframe rate of the graph, 0.1-1000 Hz (default: 10)")
+    p.add_argument(
+        "--keyframe-hz",
+        type=KEYFRAME_HZ,
+        default=None,
+        help="keyframe rate of the graph, 0.1-1000 Hz (default: the method's, 5 for the classical graph, 10 for the learned ones)",
+    )
     p.add_argument("--imu-rate", action="store_true", help="batch graphs: a pose at every primary-IMU sample, not only keyframes")
     p.add_argument("--out", required=True, help="output trajectory: .tum (TUM) or .csv")
     p.add_argument(

@@ -153,6 +153,16 @@ def _hat_weights(t: np.ndarray, knots: np.ndarray) -> np.ndarray:
     return M
 
 
+def folded_knots(correction: np.ndarray) -> np.ndarray:
+    """The knots' heading ``correction`` (rad, after the first knot's 0) with every knot-to-knot
+    change folded into [-pi, pi). The magnetometer residuals are periodic in heading, so a fit can
+    turn a whole circle between two knots and stay there: the attitude estimate's heading drifts
+    by whole turns over 20 minutes (0.3 deg/s on a walk), and on a 20-min walk (seed 9892) the fit
+    from a zero correction turned -346 deg between 480 and 540 s, every later row a turn off the
+    gyro's heading. A real change between knots is the gyro bias's drift, a few degrees."""
+    return np.cumsum(wrap_angle(np.diff(np.r_[0.0, correction])))
+
+
 def mag_globals(
     cg: ClassicalGraph, attitude: np.ndarray, R_B_S: np.ndarray, hard_iron_sigma: float, knot_s: float | None = None, rel_tol: float = 1e-6
 ) -> MagGlobals | None:
@@ -169,7 +179,9 @@ def mag_globals(
     step kept only when it lowers the robust cost, until a step lowers it by less than ``rel_tol``:
     the azimuth is far from linear in a hard iron of the field's size (~50 uT), and plain
     Gauss-Newton steps ran off (a 300-s ``mixed`` recording: 6 steps to a 570 uT hard iron and a
-    worse fit than none, which the graph's solve then took 47 iterations to undo).
+    worse fit than none, which the graph's solve then took 47 iterations to undo). Where the fit
+    left a knot-to-knot change of half a turn or more, it is run again from the correction with those
+    changes folded (:func:`folded_knots`) and kept if the cost is lower.
     """
     keys, m_S, W = cg.batches.rows("mag_field_heading")
     if not len(keys):
@@ -197,25 +209,34 @@ def mag_globals(
         J = np.concatenate([H_psi[:, 0], H_h[:, 0], hats], axis=1)
         return 0.5 * k2 * float(np.log1p(s / k2).sum()) + 0.5 * float(x @ prior @ x), r, J, w_info * k2 / (k2 + s)
 
+    def descend(x: np.ndarray) -> tuple[np.ndarray, float]:
+        c, r, J, w = cost(x)
+        lam = 1e-4
+        for _ in range(MAG_GLOBALS_MAX_ITERATIONS):
+            A = J.T @ (w[:, None] * J) + prior
+            b = -J.T @ (w * r) - prior @ x
+            while lam < 1e10:
+                step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-9), b)
+                trial = cost(x + step)
+                if trial[0] < c:
+                    break
+                lam *= 10.0
+            else:
+                break
+            decrease = c - trial[0]
+            x, (c, r, J, w) = x + step, trial
+            lam = max(lam / 10.0, 1e-9)
+            if decrease <= rel_tol * c:
+                break
+        return x, c
+
     x = np.zeros(n_par)
     r0 = mag_field_residual(R, 0.0, m_S, x[1:4], R_B_S)[0][:, 0]
     x[0] = np.arctan2(np.sin(r0).sum(), np.cos(r0).sum())
-    c, r, J, w = cost(x)
-    lam = 1e-4
-    for _ in range(MAG_GLOBALS_MAX_ITERATIONS):
-        A = J.T @ (w[:, None] * J) + prior
-        b = -J.T @ (w * r) - prior @ x
-        while lam < 1e10:
-            step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-9), b)
-            trial = cost(x + step)
-            if trial[0] < c:
-                break
-            lam *= 10.0
-        else:
-            break
-        decrease = c - trial[0]
-        x, (c, r, J, w) = x + step, trial
-        lam = max(lam / 10.0, 1e-9)
-        if decrease <= rel_tol * c:
-            break
+    x, c = descend(x)
+    folded = folded_knots(x[4:])
+    if np.any(np.abs(folded - x[4:]) > 1e-9):
+        x_folded, c_folded = descend(np.r_[x[:4], folded])
+        if c_folded < c:
+            x = x_folded
     return MagGlobals(psi0=float(wrap_angle(x[0])), hard_iron=x[1:4], heading=hats_kf @ x[4:])

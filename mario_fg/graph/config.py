@@ -326,5 +326,17 @@ PROTECTIONS: dict[str, dict] = {
 """Each fault protection and the ``GraphConfig`` values that switch it off."""
 
 
-CLASSICAL = GraphConfig(rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0)
-"""The classical estimator's graph (``--method classical``): tighter convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped."""
+CLASSICAL = GraphConfig(keyframe_hz=5.0, rel_tol=1e-4, pedestrian=True, bias_jump_attribution_window_s=10.0)
+"""The classical estimator's batch graph (``--method classical``): keyframes at 5 Hz, tighter
+convergence, the analytic pedestrian model, bias jumps given to the IMU that jumped.
+
+5 Hz rather than the learned graphs' 10 (whose network windows end on 10-Hz keyframes): on the
+protocol's validation split (12 recordings of 300 s, benchmark protocol) the mean ATE of +all / +baro /
+Base went 5.779 / 6.466 / 8.356 -> 5.766 / 6.438 / 8.370 m (ATE-V of Base 1.77 -> 1.86 m) at
+0.82 / 0.49 / 0.49 of the CPU time; held out (fresh 20-min recordings, sensor start, yaw-aligned)
++all 9891 mixed 20.11 -> 20.04 m at 12.0 -> 7.7 CPU-s, 9892 walk 7.14 -> 7.18 m; fresh 300-s
+recordings 9893-9896 (office / stairs / mixed / walk) Base / +baro / +all mean ATE 3.782 / 1.875 /
+1.592 -> 3.780 / 1.960 / 1.585 m (+baro's walk 4.13 -> 4.47 m) at 0.55 / 0.31 / 0.62 of the CPU.
+The fixed-lag smoother (5-s lag) on fresh 300-s recordings 9897-9900 (mixed / walk / office /
+stairs) +all: ATE 2.21 / 11.41 / 0.82 / 1.19 -> 2.20 / 11.53 / 0.85 / 1.15 m at 0.23-0.33 of the
+CPU (the benchmark's seed 3: 6.04 -> 4.42 m)."""

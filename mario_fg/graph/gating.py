@@ -229,10 +229,16 @@ def _on_intervals(kf_t: np.ndarray, edges: np.ndarray, per_cell: np.ndarray) -> 
     return per_cell[np.clip(np.floor(mid - edges[0]).astype(int), 0, len(per_cell) - 1)]
 
 
+QUIET_STEP_HALF_S = 0.5
+"""Seconds of keyframes either side of a baro step in :func:`_quiet_steps` (5 keyframes at 10 Hz).
+As a count it had doubled to 1 s at 5 Hz, where a weather front's steady 0.36 m/s then read as
+steps everywhere (a 90-s ``office`` recording, ``tests/robustness/test_protection.py``)."""
+
+
 def _quiet_steps(altitude: np.ndarray, quiet: np.ndarray, half: int = 5, k_sigma: float = 6.0) -> np.ndarray:
     """Boolean per keyframe interval: a step of the barometric ``altitude`` (m, at the keyframes)
     inside the ``quiet`` intervals, where the head is still: the median of the ``half`` keyframes
-    after minus that of the ``half`` before (0.5 s each at 10 Hz) is over ``k_sigma`` robust sigmas
+    after minus that of the ``half`` before (:data:`QUIET_STEP_HALF_S` each) is over ``k_sigma`` robust sigmas
     of that statistic in the quiet intervals (a door's 2-Pa step, 0.17 m, or sitting down), with
     ``half`` intervals either side. Such steps split the quiet runs: they are not weather."""
     n = len(altitude) - 1
@@ -267,7 +273,10 @@ def baro_drift_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, w
     sqrt(sum (t - mean t)^2)): one corrupted pause cannot fake a drift that several independent
     ones agree on.
     """
-    runs = [(a, b) for a, b in _events(quiet & ~_quiet_steps(altitude, quiet)) if b - a >= 2] if len(kf_t) > 1 else []
+    if len(kf_t) < 2:
+        return np.full(max(len(kf_t) - 1, 0), np.nan)
+    half = max(2, int(round(QUIET_STEP_HALF_S / float(np.median(np.diff(kf_t))))))
+    runs = [(a, b) for a, b in _events(quiet & ~_quiet_steps(altitude, quiet, half)) if b - a >= 2]
     if not runs:
         return np.full(max(len(kf_t) - 1, 0), np.nan)
     edges = _cells(kf_t)

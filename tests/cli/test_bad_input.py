@@ -113,7 +113,7 @@ def test_truncated_and_corrupt_vrs(tmp_path, capsys, shared_data):
     _refused(capsys, "empty.vrs: not a readable Aria VRS file", "estimate", tmp_path / "empty.vrs", "--out", tmp_path / "o.tum")
     # VRS is built to survive a cut: the records before it load, so the estimate is refused only for being too short
     (tmp_path / "cut.vrs").write_bytes((shared_data / ARIA_VRS).read_bytes()[:200_000])
-    _refused(capsys, "one keyframe interval at --keyframe-hz 10", "estimate", tmp_path / "cut.vrs", "--out", tmp_path / "o.tum")
+    _refused(capsys, "one keyframe interval at --keyframe-hz 5", "estimate", tmp_path / "cut.vrs", "--out", tmp_path / "o.tum")
     assert not (tmp_path / "o.tum").exists()
 
 
@@ -207,7 +207,7 @@ def test_gaps_are_estimated_through_with_a_warning(tmp_path, capsys):
     gap_lines = [w for w in _warnings(err) if "gap(s) in the samples, longest 1." in w and "estimating through them" in w]
     assert len(gap_lines) == 4  # one per stream
     est = read_tum(out)
-    assert est.t[0] < 0.01 and est.t[-1] > 3.9 and np.all(np.isfinite(est.p))
+    assert est.t[0] < 0.01 and est.t[-1] > 3.79 and np.all(np.isfinite(est.p))  # up to the last 5-Hz keyframe
     assert np.any(est.t < 1.5) and np.any(est.t > 2.7)
     truth = np.column_stack([np.interp(est.t, rec.ground_truth.t, rec.ground_truth.p[:, k]) for k in range(3)])
     error = np.linalg.norm(est.p - truth, axis=1)
@@ -244,7 +244,7 @@ def test_recordings_too_short_for_a_window(tmp_path, capsys):
     for method in ("network", "graph-fused", "hybrid"):
         _refused(capsys, f"too short for {method}: tlio needs more than 1 s (one window)", "estimate", path, "--method", method, "--out", tmp_path / "o.tum")
     _cut(rec, "imu", lambda t: t < 0.05)
-    _refused(capsys, "one keyframe interval at --keyframe-hz 10", "estimate", _save(tmp_path, rec), "--out", tmp_path / "o.tum")
+    _refused(capsys, "one keyframe interval at --keyframe-hz 5", "estimate", _save(tmp_path, rec), "--out", tmp_path / "o.tum")
     assert not (tmp_path / "o.tum").exists()
 
 

@@ -12,9 +12,9 @@ from synthetic import graph_with_true_displacements, kinematic_recording
 
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.estimate.strapdown import initial_state
-from mario_fg.geometry import heading, rot_z, rotation_from_wxyz
+from mario_fg.geometry import heading, rot_z, rotation_from_wxyz, wrap_angle
 from mario_fg.graph.builder import build_graph
-from mario_fg.graph.chained import chained_states, mag_globals
+from mario_fg.graph.chained import chained_states, folded_knots, mag_globals
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
 from mario_fg.graph.learned import keyframe_samples
 from mario_fg.graph.smoother import chained_values, chunked_values, heading_drift_rate, solve_graph
@@ -123,3 +123,33 @@ def test_mag_globals_knots_find_the_heading_drift_apart_from_a_hard_iron():
     # without knots the drift has nowhere to go but psi0 and the hard iron
     still = mag_globals(cg, drifted, rec.mag.T_B_S[:3, :3], 20.0)
     assert np.linalg.norm(still.hard_iron - hard_iron) > 3 * np.linalg.norm(fit.hard_iron - hard_iron)
+
+
+@pytest.mark.slow
+def test_mag_globals_knots_follow_a_20_min_walks_drift_of_a_turn_and_a_half():
+    from mario_fg.graph.attitude import attitude_at
+    from mario_fg.graph.config import CLASSICAL
+    from mario_fg.sim import SimConfig, simulate_recording
+
+    rec = simulate_recording(SimConfig(duration=1200.0, seed=9892, scenario="walk"))
+    view = replace(rec, ground_truth=None)
+    start = initial_state(view)
+    cg = build_graph(view, start, CLASSICAL)
+    att = attitude_at(view, start, cg.kf_t, "imu")
+    gt = ground_truth_trajectory(rec.ground_truth)
+    true_R = rotation_from_wxyz(gt.q[np.clip(np.searchsorted(gt.t, cg.kf_t), 0, len(gt.t) - 1)]).as_matrix()
+    drift = np.unwrap(heading(att) - heading(true_R))
+    assert abs(drift[-1] - drift[0]) > 2 * np.pi  # the gyro's heading ran off by more than a turn
+    fit = mag_globals(cg, att, rec.mag.T_B_S[:3, :3], CLASSICAL.hard_iron_sigma_ut, CLASSICAL.mag_heading_knot_s)
+    error = fit.heading + drift - drift[0]
+    # every knot within degrees of the drift (without the fold the fit settled a whole turn off from 540 s on)
+    assert np.max(np.abs(error)) < np.radians(10.0)
+
+
+def test_folded_knots_take_whole_turns_out_of_knot_to_knot_changes():
+    drift = 0.05 * np.arange(1, 21)
+    turned = drift.copy()
+    turned[8:] -= 2 * np.pi  # a whole turn between knots 8 and 9
+    turned[14:] += 4 * np.pi
+    np.testing.assert_allclose(folded_knots(turned), drift, atol=1e-12)
+    np.testing.assert_array_equal(folded_knots(drift), np.cumsum(wrap_angle(np.diff(np.r_[0.0, drift]))))

@@ -117,6 +117,18 @@ def test_spec_check_names_the_problem(spec, match):
         spec.check()
 
 
+def test_keyframe_rate_is_the_methods_unless_asked(rec):
+    from mario_fg.graph.config import CLASSICAL, GraphConfig
+
+    assert EstimatorSpec("classical", "all").keyframe_rate() == CLASSICAL.keyframe_hz == 5.0
+    assert EstimatorSpec("classical", "all", smoother="fixed-lag").keyframe_rate() == 5.0
+    assert EstimatorSpec("graph-fused", "all").keyframe_rate() == GraphConfig().keyframe_hz == 10.0
+    assert EstimatorSpec("graph-fused", "all", keyframe_hz=4.0).keyframe_rate() == 4.0
+    assert EstimatorSpec("classical", "all", graph=replace(CLASSICAL, keyframe_hz=2.0)).keyframe_rate() == 2.0  # a base graph's own rate
+    est = estimate(rec, EstimatorSpec("classical", "baro", init_from_truth=True))
+    np.testing.assert_allclose(np.diff(est.trajectory.t), 0.2, atol=2e-3)  # keyframes on IMU samples
+
+
 def test_estimate_reports_stages_and_detections(rec):
     est = estimate(rec, EstimatorSpec("graph-fused", "all", init_from_truth=True))
     assert {"start", "streams", "graph", "learned", "gait", "solve"} <= set(est.timings)
