@@ -8,6 +8,7 @@ for the incremental smoothers, peak RSS of each run (a separate process per smoo
 one run's memory does not hide another's), and the ATE of each.
 
     python scripts/graph_benchmark.py --duration 300 --seed 3 --out results/graph_benchmark.json
+    python scripts/graph_benchmark.py --smoothers fixed-lag --keyframe-hz 5 10   # keyframe rates side by side
 """
 
 from __future__ import annotations
@@ -30,10 +31,10 @@ from mario_fg.graph.smoother import solve_batch
 from mario_fg.sim import SimConfig, simulate_recording
 
 
-def _run(args: tuple[str, str, float, int, str, float]) -> dict:
-    smoother, scenario, duration, seed, sensors, lag = args
+def _run(args: tuple[str, str, float, int, str, float, float]) -> dict:
+    smoother, scenario, duration, seed, sensors, lag, keyframe_hz = args
     rec = simulate_recording(SimConfig(scenario=scenario, duration=duration, seed=seed))
-    config = replace(CLASSICAL, sensors=SENSOR_SETS[sensors])
+    config = replace(CLASSICAL, sensors=SENSOR_SETS[sensors], keyframe_hz=keyframe_hz)
     t0 = time.perf_counter()
     if smoother == "batch":
         traj = solve_batch(rec, config).trajectory
@@ -45,6 +46,7 @@ def _run(args: tuple[str, str, float, int, str, float]) -> dict:
     m = evaluate_trajectories(traj, ground_truth_trajectory(rec.ground_truth)).metrics
     out = {
         "smoother": smoother,
+        "keyframe_hz": keyframe_hz,
         "wall_s": wall,
         "x_real_time": rec.duration / wall,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
@@ -69,17 +71,19 @@ def main() -> None:
     parser.add_argument("--sensors", default="all", choices=tuple(SENSOR_SETS))
     parser.add_argument("--lag", type=float, default=5.0)
     parser.add_argument("--smoothers", nargs="+", choices=("batch", "isam2", "fixed-lag"), default=["batch", "isam2", "fixed-lag"])
+    parser.add_argument("--keyframe-hz", type=float, nargs="+", default=[CLASSICAL.keyframe_hz], help="keyframe rates to run (default: the classical graph's, %(default)s)")
     parser.add_argument("--out", default="results/graph_benchmark.json")
     a = parser.parse_args()
     runs = []
     ctx = mp.get_context("spawn")
-    for smoother in a.smoothers:
-        with ctx.Pool(1) as pool:
-            runs.append(pool.map(_run, [(smoother, a.scenario, a.duration, a.seed, a.sensors, a.lag)])[0])
-        print(json.dumps(runs[-1]))
+    for keyframe_hz in a.keyframe_hz:
+        for smoother in a.smoothers:
+            with ctx.Pool(1) as pool:
+                runs.append(pool.map(_run, [(smoother, a.scenario, a.duration, a.seed, a.sensors, a.lag, keyframe_hz)])[0])
+            print(json.dumps(runs[-1]))
     payload = {
-        "command": f"python scripts/graph_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seed {a.seed} --sensors {a.sensors} --lag {a.lag:g} --smoothers {' '.join(a.smoothers)}",
-        "data": f"simulated '{a.scenario}' recording, {a.duration:g} s, seed {a.seed}, 10 Hz keyframes",
+        "command": f"python scripts/graph_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seed {a.seed} --sensors {a.sensors} --lag {a.lag:g} --smoothers {' '.join(a.smoothers)} --keyframe-hz {' '.join(f'{h:g}' for h in a.keyframe_hz)}",
+        "data": f"simulated '{a.scenario}' recording, {a.duration:g} s, seed {a.seed}, keyframes at {', '.join(f'{h:g}' for h in a.keyframe_hz)} Hz",
         "runs": runs,
     }
     write_text_atomic(a.out, json.dumps(payload, indent=2) + "\n")
