@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -162,8 +163,9 @@ class Estimate:
     """The result of one run: ``trajectory`` (body poses in W; keyframes, network output times, or
     every primary-IMU sample), the ``start`` state it began from, the graph ``solution`` (biases,
     scalar states, covariances when asked; None without a batch graph), the fault protections'
-    ``detections`` (counts by name), and per stage the wall-clock ``timings`` and the process CPU
-    ``cpu_timings`` (s)."""
+    ``detections`` (counts by name), per stage the wall-clock ``timings`` and the process CPU
+    ``cpu_timings`` (s), and for the incremental smoothers the wall time (s) of every update
+    (``update_times_s``; None otherwise)."""
 
     trajectory: Trajectory
     spec: EstimatorSpec
@@ -172,6 +174,7 @@ class Estimate:
     detections: dict[str, int] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
     cpu_timings: dict[str, float] = field(default_factory=dict)
+    update_times_s: np.ndarray | None = None
 
 
 def sensor_view(rec: Recording, spec: EstimatorSpec) -> Recording:
@@ -283,22 +286,31 @@ class SensorViewWindows:
         return sensor_view(self.source.window(t_a, t_b), self.spec)
 
 
-def estimate_windows(source: RecordingWindows, spec: EstimatorSpec, progress: bool = False) -> Estimate:
+def estimate_windows(
+    source: RecordingWindows,
+    spec: EstimatorSpec,
+    progress: bool = False,
+    on_update: Callable[[float], None] | None = None,
+    window_s: float | None = None,
+) -> Estimate:
     """Run the classical ``isam2`` / ``fixed-lag`` spec on a recording read window by window (e.g.
     ``FileWindows(path)``: memory stays flat on hours of data). The start state comes from the first
-    window (its truth only with ``init_from_truth``)."""
+    window (its truth only with ``init_from_truth``). ``on_update(t)`` and ``window_s`` (default
+    ``graph.incremental.WINDOW_S``) go to ``graph.incremental.solve_incremental``."""
     spec.check()
     if spec.method != "classical" or spec.smoother == "batch":
         raise InputError(f"a recording read window by window runs the classical isam2 / fixed-lag smoothers, not {spec.method} {spec.smoother}")
-    from mario_fg.graph.incremental import solve_incremental
+    from mario_fg.graph.incremental import WINDOW_S, solve_incremental
 
     stage = Stages()
     with stage("start"):
         first = source.window(float(source.imu_t[0]), float(source.imu_t[0]) + 1.0)
         start = initial_state(first if spec.init_from_truth else replace(first, ground_truth=None))
     with stage("smoother"):
-        result = solve_incremental(SensorViewWindows(source, spec), _graph_config(spec), spec.smoother, spec.lag_s, progress=progress, start=start)
-    return stage.result(result.trajectory, spec, start)
+        result = solve_incremental(
+            SensorViewWindows(source, spec), _graph_config(spec), spec.smoother, spec.lag_s, progress, on_update, window_s or WINDOW_S, start
+        )
+    return replace(stage.result(result.trajectory, spec, start), update_times_s=result.update_times_s)
 
 
 def estimate(recording: Recording, spec: EstimatorSpec, progress: bool = False) -> Estimate:
@@ -324,7 +336,7 @@ def estimate(recording: Recording, spec: EstimatorSpec, progress: bool = False) 
 
         with stage("smoother"):
             result = solve_incremental(rec, _graph_config(spec), spec.smoother, spec.lag_s, progress=progress, start=start)
-        return stage.result(result.trajectory, spec, start)
+        return replace(stage.result(result.trajectory, spec, start), update_times_s=result.update_times_s)
     with network_threads(spec):
         return _batch_graph(rec, spec, start, progress, stage)
 

@@ -3,7 +3,7 @@
 Three stages, each in its own process so that one stage's memory does not hide another's:
 
 1. simulate the recording and write it to disk (``--recording``; reused when it exists);
-2. run ``solve_incremental`` with the fixed-lag smoother (classical graph, ``--sensors``) on
+2. run ``pipeline.estimate_windows`` with the fixed-lag smoother (classical graph, ``--sensors``) on
    ``FileWindows`` of the file: the recording is read from disk ``--window-s`` seconds at a
    time and the graph is built per window. The resident set size is sampled after every
    update; per ``--block-s`` block: mean and p99 update latency, RSS at the block's end;
@@ -114,8 +114,7 @@ def _estimate(args: tuple[str, str, float, float, float, dict, str]) -> dict:
     from mario_fg.data.trajectory import ground_truth_trajectory
     from mario_fg.data.windows import FileWindows
     from mario_fg.eval import evaluate_trajectories
-    from mario_fg.graph.config import SENSOR_SETS, GraphConfig
-    from mario_fg.graph.incremental import solve_incremental
+    from mario_fg.pipeline import EstimatorSpec, estimate_windows
 
     path, sensors, lag, block_s, window_s, payload, out = args
     rss_start = _rss_mb()
@@ -132,7 +131,8 @@ def _estimate(args: tuple[str, str, float, float, float, dict, str]) -> dict:
 
     monitor = _Monitor(block_s, write)
     try:
-        result = solve_incremental(source, GraphConfig(sensors=SENSOR_SETS[sensors]), "fixed-lag", lag, on_update=monitor, window_s=window_s)
+        spec = EstimatorSpec("classical", sensors, smoother="fixed-lag", lag_s=lag, init_from_truth=True)
+        result = estimate_windows(source, spec, on_update=monitor, window_s=window_s)
     except Exception as exc:
         write(monitor.summary(partial=True) | {"status": f"failed after the last update sampled: {type(exc).__name__}: {str(exc).strip()[:300]}"})
         raise
@@ -176,7 +176,7 @@ def main() -> None:
             f"nice -n 10 python scripts/long_recording_benchmark.py --duration {a.duration:g} --scenario {a.scenario} "
             f"--seed {a.seed} --sensors {a.sensors} --lag {a.lag:g} --block-s {a.block_s:g} --window-s {a.window_s:g}"
         ),
-        "data": f"simulated '{a.scenario}' recording, {a.duration:g} s, seed {a.seed}, 10 Hz keyframes, written to disk first",
+        "data": f"simulated '{a.scenario}' recording, {a.duration:g} s, seed {a.seed}, the classical graph's keyframes, written to disk first",
         "machine": "2 CPU cores shared with other jobs (timings are upper bounds)",
         "simulation": simulation,
     }

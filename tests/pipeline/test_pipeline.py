@@ -151,8 +151,12 @@ def test_fixed_lag_from_disk_equals_in_memory_and_reads_no_truth(rec, tmp_path, 
         raise AssertionError("ground truth read")
 
     monkeypatch.setattr(h5format, "read_ground_truth", no_truth)
-    from_disk = estimate_windows(FileWindows(path, ground_truth=False), spec).trajectory
+    seen: list[float] = []
+    windowed = estimate_windows(FileWindows(path, ground_truth=False), spec, on_update=seen.append)
+    from_disk = windowed.trajectory
     np.testing.assert_allclose(from_disk.p, in_memory.p, atol=1e-6)  # times round-trip the file as int64 ns
+    assert len(seen) == len(windowed.update_times_s) == len(from_disk) and np.all(windowed.update_times_s > 0)
+    assert estimate(rec, spec).update_times_s.shape == windowed.update_times_s.shape
     with pytest.raises(InputError, match="window by window"):
         estimate_windows(FileWindows(path, ground_truth=False), EstimatorSpec("graph-fused", "all"))
 
