@@ -49,6 +49,14 @@ class GraphConfig:
     iterations), TLIO +all 5.0 deg at 1e-3 and 0.63 at 1e-5, so the learned graphs stop at
     1e-6. The classical graph (``CLASSICAL``) stops at 1e-4: on a 90 s walk +all was at heading
     RMSE 3.2 deg (rotation 9.8 deg) at 1e-3, 1.7 / 6.1 deg at 1e-4, 1.6 / 5.5 deg at 1e-7.
+    ``gap_rel_tol`` (None: off; default 1e-6): the tolerance where the graph bridges a
+    primary-IMU gap (``bridge_gaps``; ``smoother.solve_tolerance``): across the hole the state is
+    loosely tied, and the classical solve at 1e-4 stopped on that flat mode (a 2-s dropout at 150 s
+    of the 300-s ``mixed`` recording 9402, ``scripts/robustness.py``: cost 18 416.1 after 17
+    iterations, ATE 15.33 m; at 1e-5 / 1e-6 18 413.3 / 18 413.2 after 21 / 22 iterations, 11.83 /
+    11.59 m; 9403's dropout 5.19 m at every tolerance). Recordings without gaps are untouched; a
+    tighter tolerance everywhere (1e-5) gained nothing on the validation split (+all / +baro / Base
+    5.766 / 6.438 / 8.370 -> 5.760 / 6.450 / 8.386 m, 4 % more iterations).
     ``max_iterations`` is only a safety cap: the solves run to ``rel_tol`` (a cap of 30 / 100
     stopped 5-min graphs early); one that reaches the cap warns, and ``GraphSolution.solver``
     reports the iterations used.
@@ -306,6 +314,7 @@ class GraphConfig:
     heading_restart_mag_error: float | None = 0.5
     max_iterations: int = 300
     rel_tol: float = 1e-6
+    gap_rel_tol: float | None = 1e-6
 
     def without_protection(self, *names: str) -> GraphConfig:
         """This config with the named fault protections (``PROTECTIONS``; all when none named) off."""

@@ -292,7 +292,7 @@ def solve_graph(
         "heading_restart": restart,
     }
     if stats["stop"] == "max_iterations":
-        warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {config.rel_tol:g}", stacklevel=2)
+        warnings.warn(f"graph solve stopped at its iteration cap ({config.max_iterations}) before rel_tol {solve_tolerance(cg, config):g}", stacklevel=2)
     if covariances:
         n = len(cg.kf_t)
         cov = marginal_covariances(cg.graph, result, [X(k) for k in range(n)] + [V(k) for k in range(n)])
@@ -301,10 +301,18 @@ def solve_graph(
     return solution
 
 
+def solve_tolerance(cg: ClassicalGraph, config: GraphConfig) -> float:
+    """The relative tolerance of ``cg``'s global solve: ``config.rel_tol``, tightened to
+    ``config.gap_rel_tol`` where the graph bridges a primary-IMU gap (``bridge_gaps`` found one)."""
+    if config.gap_rel_tol is not None and cg.detections.get("imu_gap_intervals"):
+        return min(config.rel_tol, config.gap_rel_tol)
+    return config.rel_tol
+
+
 def _solve(cg: ClassicalGraph, values: gtsam.Values, config: GraphConfig, stats: dict) -> gtsam.Values:
-    """The global Levenberg-Marquardt solve of ``cg`` from ``values`` (``stats``: ``solver.levenberg_marquardt``'s)."""
+    """The global Levenberg-Marquardt solve of ``cg`` from ``values`` (``stats``: ``solver.levenberg_marquardt``'s) to :func:`solve_tolerance`."""
     return levenberg_marquardt(
-        cg.graph, values, config.max_iterations, config.rel_tol, stats, batched=cg.batches, orderings=keyframe_orderings(cg.graph, values.keys())
+        cg.graph, values, config.max_iterations, solve_tolerance(cg, config), stats, batched=cg.batches, orderings=keyframe_orderings(cg.graph, values.keys())
     )
 
 

@@ -76,3 +76,20 @@ def test_classical_drift_test_flags_a_weather_front_seen_while_standing():
     assert quiet_s > 0.1 * (front.kf_t[-1] - front.kf_t[0])
     assert front.detections["baro_drift_intervals"] > 0
     assert built([]).detections["baro_drift_intervals"] == 0
+
+
+def test_a_bridged_gap_tightens_the_solve_tolerance():
+    from dataclasses import replace
+
+    from mario_fg.graph.config import CLASSICAL
+    from mario_fg.graph.smoother import solve_tolerance
+
+    clean = simulate_recording(SimConfig(duration=8.0, seed=1))
+    holed = simulate_recording(SimConfig(duration=8.0, seed=1, faults=[Dropout(stream="imu", t_s=4.0, duration_s=1.0)]))
+    assert solve_tolerance(build_graph(clean, initial_state(clean), CLASSICAL), CLASSICAL) == CLASSICAL.rel_tol == 1e-4
+    cg = build_graph(holed, initial_state(holed), CLASSICAL)
+    assert cg.detections["imu_gap_intervals"] > 0
+    assert solve_tolerance(cg, CLASSICAL) == CLASSICAL.gap_rel_tol == 1e-6
+    assert solve_tolerance(cg, replace(CLASSICAL, gap_rel_tol=None)) == 1e-4
+    off = CLASSICAL.without_protection("gaps")  # no bridging, so no gap is found and the tolerance stays
+    assert solve_tolerance(build_graph(holed, initial_state(holed), off), off) == 1e-4
