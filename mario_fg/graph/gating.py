@@ -235,7 +235,7 @@ As a count it had doubled to 1 s at 5 Hz, where a weather front's steady 0.36 m/
 steps everywhere (a 90-s ``office`` recording, ``tests/robustness/test_protection.py``)."""
 
 
-def _quiet_steps(altitude: np.ndarray, quiet: np.ndarray, half: int = 5, k_sigma: float = 6.0) -> np.ndarray:
+def _quiet_steps(altitude: np.ndarray, quiet: np.ndarray, half: int, k_sigma: float = 6.0) -> np.ndarray:
     """Boolean per keyframe interval: a step of the barometric ``altitude`` (m, at the keyframes)
     inside the ``quiet`` intervals, where the head is still: the median of the ``half`` keyframes
     after minus that of the ``half`` before (:data:`QUIET_STEP_HALF_S` each) is over ``k_sigma`` robust sigmas
@@ -273,10 +273,10 @@ def baro_drift_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, w
     sqrt(sum (t - mean t)^2)): one corrupted pause cannot fake a drift that several independent
     ones agree on.
     """
-    if len(kf_t) < 2:
-        return np.full(max(len(kf_t) - 1, 0), np.nan)
-    half = max(2, int(round(QUIET_STEP_HALF_S / float(np.median(np.diff(kf_t))))))
-    runs = [(a, b) for a, b in _events(quiet & ~_quiet_steps(altitude, quiet, half)) if b - a >= 2]
+    runs = []
+    if len(kf_t) > 1:
+        half = max(2, int(round(QUIET_STEP_HALF_S / float(np.median(np.diff(kf_t))))))
+        runs = [(a, b) for a, b in _events(quiet & ~_quiet_steps(altitude, quiet, half)) if b - a >= 2]
     if not runs:
         return np.full(max(len(kf_t) - 1, 0), np.nan)
     edges = _cells(kf_t)
