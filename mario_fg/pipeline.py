@@ -44,7 +44,7 @@ from mario_fg.data.trajectory import Trajectory
 from mario_fg.data.windows import RecordingWindows
 from mario_fg.errors import InputError
 from mario_fg.estimate.strapdown import NavState, initial_state, integrate_imu
-from mario_fg.graph.config import CLASSICAL, GraphConfig
+from mario_fg.graph.config import CLASSICAL, FIXED_LAG_S, GraphConfig
 from mario_fg.graph.config import SENSOR_SETS as ANALYTIC_SENSOR_SETS
 from mario_fg.sensors import READS, SENSOR_SETS, auxiliary_sensors, gait_cues
 
@@ -87,7 +87,7 @@ class EstimatorSpec:
     backbone: str = "tlio"
     model: str = ""
     smoother: str = "batch"
-    lag_s: float = 5.0
+    lag_s: float = FIXED_LAG_S
     keyframe_hz: float | None = None
     imu_rate: bool = False
     init_from_truth: bool = False

@@ -9,6 +9,7 @@ one run's memory does not hide another's), and the ATE of each.
 
     python scripts/graph_benchmark.py --duration 300 --seed 3 --out results/graph_benchmark.json
     python scripts/graph_benchmark.py --smoothers fixed-lag --keyframe-hz 5 10   # keyframe rates side by side
+    python scripts/graph_benchmark.py --lag 5 10   # fixed-lag windows side by side
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 from mario_fg.atomic import write_text_atomic
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.eval import evaluate_trajectories
-from mario_fg.graph.config import CLASSICAL, SENSOR_SETS
+from mario_fg.graph.config import CLASSICAL, FIXED_LAG_S, SENSOR_SETS
 from mario_fg.graph.incremental import solve_incremental
 from mario_fg.graph.smoother import solve_batch
 from mario_fg.sim import SimConfig, simulate_recording
@@ -47,6 +48,7 @@ def _run(args: tuple[str, str, float, int, str, float, float]) -> dict:
     out = {
         "smoother": smoother,
         "keyframe_hz": keyframe_hz,
+        "lag_s": lag if smoother == "fixed-lag" else None,
         "wall_s": wall,
         "x_real_time": rec.duration / wall,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
@@ -69,20 +71,20 @@ def main() -> None:
     parser.add_argument("--scenario", default="mixed")
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--sensors", default="all", choices=tuple(SENSOR_SETS))
-    parser.add_argument("--lag", type=float, default=5.0)
+    parser.add_argument("--lag", type=float, nargs="+", default=[FIXED_LAG_S], help="fixed-lag windows to run, s (default: %(default)s)")
     parser.add_argument("--smoothers", nargs="+", choices=("batch", "isam2", "fixed-lag"), default=["batch", "isam2", "fixed-lag"])
     parser.add_argument("--keyframe-hz", type=float, nargs="+", default=[CLASSICAL.keyframe_hz], help="keyframe rates to run (default: the classical graph's, %(default)s)")
     parser.add_argument("--out", default="results/graph_benchmark.json")
     a = parser.parse_args()
     runs = []
     ctx = mp.get_context("spawn")
-    for keyframe_hz in a.keyframe_hz:
-        for smoother in a.smoothers:
-            with ctx.Pool(1) as pool:
-                runs.append(pool.map(_run, [(smoother, a.scenario, a.duration, a.seed, a.sensors, a.lag, keyframe_hz)])[0])
-            print(json.dumps(runs[-1]))
+    jobs = [(s, h, lag) for h in a.keyframe_hz for s in a.smoothers for lag in (a.lag if s == "fixed-lag" else a.lag[:1])]
+    for smoother, keyframe_hz, lag in jobs:
+        with ctx.Pool(1) as pool:
+            runs.append(pool.map(_run, [(smoother, a.scenario, a.duration, a.seed, a.sensors, lag, keyframe_hz)])[0])
+        print(json.dumps(runs[-1]))
     payload = {
-        "command": f"python scripts/graph_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seed {a.seed} --sensors {a.sensors} --lag {a.lag:g} --smoothers {' '.join(a.smoothers)} --keyframe-hz {' '.join(f'{h:g}' for h in a.keyframe_hz)}",
+        "command": f"python scripts/graph_benchmark.py --duration {a.duration:g} --scenario {a.scenario} --seed {a.seed} --sensors {a.sensors} --lag {' '.join(f'{x:g}' for x in a.lag)} --smoothers {' '.join(a.smoothers)} --keyframe-hz {' '.join(f'{h:g}' for h in a.keyframe_hz)}",
         "data": f"simulated '{a.scenario}' recording, {a.duration:g} s, seed {a.seed}, keyframes at {', '.join(f'{h:g}' for h in a.keyframe_hz)} Hz",
         "runs": runs,
     }

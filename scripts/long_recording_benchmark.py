@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from mario_fg.atomic import write_text_atomic
+from mario_fg.graph.config import FIXED_LAG_S
 
 PAGE_MB = resource.getpagesize() / 2**20
 
@@ -158,7 +159,7 @@ def main() -> None:
     parser.add_argument("--scenario", default="mixed")
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--sensors", default="all")
-    parser.add_argument("--lag", type=float, default=5.0)
+    parser.add_argument("--lag", type=float, default=FIXED_LAG_S)
     parser.add_argument("--block-s", type=float, default=600.0)
     parser.add_argument("--window-s", type=float, default=300.0, help="seconds per window of the smoother")
     parser.add_argument("--recording", default=None, help="where the simulated recording lives (default /tmp/...)")

@@ -14,6 +14,7 @@ import numpy as np
 from mario_fg.commands.options import KEYFRAME_HZ, declare_paths, positive_float
 from mario_fg.data.trajectory import write_trajectory
 from mario_fg.errors import InputError
+from mario_fg.graph.config import FIXED_LAG_S
 from mario_fg.pipeline import ATTITUDES, BACKBONES, METHODS, SMOOTHERS, EstimatorSpec
 from mario_fg.sensors import SENSOR_SETS
 
@@ -90,7 +91,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--backbone", choices=BACKBONES, default="tlio", help="network backbone (default: tlio)")
     p.add_argument("--smoother", choices=SMOOTHERS, default="batch", help="smoother for graph methods (default: batch)")
-    p.add_argument("--lag", type=positive_float, default=5.0, help="window of the fixed-lag smoother, s (default: 5)")
+    p.add_argument("--lag", type=positive_float, default=FIXED_LAG_S, help="window of the fixed-lag smoother, s (default: %(default)g)")
     p.add_argument(
         "--keyframe-hz",
         type=KEYFRAME_HZ,

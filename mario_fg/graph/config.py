@@ -20,6 +20,16 @@ DEFAULT_IMU_NOISE = ImuNoise(
 """Used when a recording carries no noise spec: BMI055/BMI088-class figures, inflated ~2x."""
 
 
+FIXED_LAG_S = 10.0
+"""Default lag of the fixed-lag smoother (s). At 5 s the classical +all smoother lost the heading on
+one of the 12 protocol validation recordings (a walk: ATE 111 m against the batch graph's 8.8 m, the
+hard iron wandering to -45 uT while few turns made it observable; psi0 and the hard iron join the
+first marginal after one lag and their linearisation point is frozen there); at 10 s none did (9.7 m)
+and the 12 ATEs summed 71.6 against 177.6 m (61.9 against 66.5 m without that walk), on fresh
+seeds 9901-9906 (sensor start) 22.5 against 24.6 m; on the speed benchmark's recording (seed 3) 8.53
+against 7.75 m. The update time about doubles (p99 16-29 ms against 7.5-12 ms; docs/graph.md)."""
+
+
 @dataclass
 class GraphConfig:
     """What the classical graph contains and how much it trusts each sensor.

@@ -42,7 +42,7 @@ from mario_fg.data.windows import MemoryWindows, RecordingWindows
 from mario_fg.estimate.strapdown import NavState, initial_state
 from mario_fg.geometry import wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
-from mario_fg.graph.config import GraphConfig
+from mario_fg.graph.config import FIXED_LAG_S, GraphConfig
 from mario_fg.graph.smoother import copy_keys, initial_values, predict_keyframe
 from mario_fg.preprocess.time_offset import shifted
 
@@ -243,7 +243,7 @@ def solve_incremental(
     rec: Recording | RecordingWindows,
     config: GraphConfig | None = None,
     smoother: str = "isam2",
-    lag_s: float = 5.0,
+    lag_s: float = FIXED_LAG_S,
     progress: bool = False,
     on_update: Callable[[float], None] | None = None,
     window_s: float = WINDOW_S,
