@@ -24,6 +24,7 @@ from gtsam.symbol_shorthand import X
 from mario_fg.data.recording import Recording
 from mario_fg.data.resample import common_span, resample
 from mario_fg.estimate.strapdown import NavState
+from mario_fg.graph.gating import keyframes_spanning
 
 FREE_TRANSLATION_SIGMA_M = 1e6
 
@@ -50,7 +51,7 @@ def attitude_at(rec: Recording, start: NavState, t: np.ndarray, source: str = "o
 
 def attitude_prior_keyframes(kf_t: np.ndarray, every_s: float) -> np.ndarray:
     """Indices of the keyframes that get a prior: about one per ``every_s`` seconds, never keyframe 0."""
-    step = max(int(round(every_s / float(np.median(np.diff(kf_t))))), 1) if len(kf_t) > 1 else 1
+    step = keyframes_spanning(every_s, kf_t)
     return np.arange(step, len(kf_t), step)
 
 

@@ -202,8 +202,7 @@ def baro_step_intervals(
     if len(kf_t) < 3:
         return np.zeros(max(len(kf_t) - 1, 0), dtype=bool)
     r = np.diff(altitude - _imu_vertical_position(imu, kf_t, window_s))
-    dt = float(np.median(np.diff(kf_t)))
-    half = max(int(round(window_s / dt)), 1)
+    half = keyframes_spanning(window_s, kf_t)
     padded = np.pad(r, half, mode="edge")
     local = np.median(np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1), axis=-1)
     dev = r - local
@@ -217,6 +216,14 @@ MIN_AGREEING_RUN_S = 1.5
 BARO_RUN_ERROR_M = 0.1
 """Error (m) of the baro height change over a quiet run from what is not weather: a posture change
 (sitting down drops the head 0.3-0.4 m, partly inside a run) or a 2-Pa door / air-handling step."""
+
+
+def keyframes_spanning(seconds: float, kf_t: np.ndarray, minimum: int = 1) -> int:
+    """How many keyframe intervals of ``kf_t`` (s, at its median spacing) come closest to
+    ``seconds``, at least ``minimum`` (``minimum`` where there are fewer than two keyframes)."""
+    if len(kf_t) < 2:
+        return minimum
+    return max(int(round(seconds / float(np.median(np.diff(kf_t))))), minimum)
 
 
 def _cells(kf_t: np.ndarray) -> np.ndarray:
@@ -275,7 +282,7 @@ def baro_drift_rate(kf_t: np.ndarray, altitude: np.ndarray, quiet: np.ndarray, w
     """
     runs = []
     if len(kf_t) > 1:
-        half = max(2, int(round(QUIET_STEP_HALF_S / float(np.median(np.diff(kf_t))))))
+        half = keyframes_spanning(QUIET_STEP_HALF_S, kf_t, minimum=2)
         runs = [(a, b) for a, b in _events(quiet & ~_quiet_steps(altitude, quiet, half)) if b - a >= 2]
     if not runs:
         return np.full(max(len(kf_t) - 1, 0), np.nan)
@@ -453,7 +460,7 @@ def bias_jump_intervals(
     w1, f1, w2, f2 = (fill_bins(x, empty) for x in (*_bin_means(a, edges), *_bin_means(b, edges)))
     at = np.searchsorted(centres, kf_t)
     near_hole = maximum_filter1d(hole.astype(np.uint8), 2 * n + 1, mode="nearest")[np.clip(at, 0, len(hole) - 1)] > 0
-    per_window = max(int(round(window_s / float(np.median(np.diff(kf_t))))), 1)
+    per_window = keyframes_spanning(window_s, kf_t)
     out = []
     for x1, x2, floor in ((w1, w2, min_gyro_rads), (f1, f2, min_accel_mps2)):
         flags = np.zeros(len(kf_t), dtype=bool)

@@ -58,7 +58,7 @@ import factors
 from mario_fg.data.recording import BaroStream, ImuStream
 from mario_fg.geometry import cross
 from mario_fg.graph.config import GraphConfig
-from mario_fg.graph.gating import UpTrack, fill_bins, in_hole, up_track
+from mario_fg.graph.gating import UpTrack, fill_bins, in_hole, keyframes_spanning, up_track
 from mario_fg.preprocess.baro import moving_average, pressure_to_altitude
 from mario_fg.preprocess.lever_arm import imu_at_body_origin
 
@@ -254,7 +254,7 @@ def pedestrian_windows(
     """Steps, stillness, stairs (with ``baro``, :func:`with_stairs`) and walking direction over
     non-overlapping ``ped_window_s`` windows of keyframes ``kf_t`` (s) (``up``: see :func:`pedestrian_signals`)."""
     sig = pedestrian_signals(imu, config, up)
-    per = max(int(round(config.ped_window_s / float(np.median(np.diff(kf_t))))), 1) if len(kf_t) > 1 else 1
+    per = keyframes_spanning(config.ped_window_s, kf_t)
     starts = np.arange(0, len(kf_t) - per, per)
     pairs = [(int(i), int(i + per)) for i in starts]
     if not pairs:
