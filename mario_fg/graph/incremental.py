@@ -3,10 +3,12 @@
 Both add one keyframe per update (its IMU factors, aux factors and the IMU-predicted
 state) and use QR factorisation: Cholesky failed on stiff IMU models ("Indeterminate
 linear system", docs/graph.md). ``isam2`` keeps every state and returns the smoothed
-trajectory at the end. ``fixed-lag`` (``gtsam.IncrementalFixedLagSmoother``) marginalises
-states older than ``lag_s``; each keyframe's pose is the estimate of the last update in
-which it was still inside the lag. Shared states (magnetic north psi0, hard iron) get their
-timestamp refreshed every update so they are never marginalised.
+trajectory at the end. ``fixed-lag`` (:class:`~mario_fg.graph.fixed_lag.TimeOrderedFixedLag`,
+ISAM2 with the keyframes eliminated in time order) marginalises states older than ``lag_s``;
+each keyframe's pose is the estimate of the last update in which it was still inside the lag.
+Shared states (magnetic north psi0, hard iron) are never marginalised. Relinearisation reaches
+back ``relin_window_s`` (``RELIN_WINDOW_S``) seconds; older keyframes keep their linearisation
+point until they leave the lag (None: the whole lag, gtsam's ``IncrementalFixedLagSmoother``).
 
 So that memory stays flat in the recording's length, the fixed-lag smoother works in
 windows of ``window_s`` (``WINDOW_S``) seconds, read one at a time
@@ -43,12 +45,17 @@ from mario_fg.estimate.strapdown import NavState, initial_state
 from mario_fg.geometry import wxyz_from_rotation
 from mario_fg.graph.builder import HARD_IRON_KEY, PSI0_KEY, ClassicalGraph, baro_bias_key, build_graph
 from mario_fg.graph.config import FIXED_LAG_S, GraphConfig
+from mario_fg.graph.fixed_lag import GtsamFixedLag, TimeOrderedFixedLag
 from mario_fg.graph.smoother import copy_keys, initial_values, predict_keyframe
 from mario_fg.preprocess.time_offset import shifted
 
 SMOOTHERS = ("batch", "isam2", "fixed-lag")
+FIXED_LAG_ENGINES = {"time-ordered": TimeOrderedFixedLag, "gtsam": GtsamFixedLag}
+"""The fixed-lag smoother's engines: ours (the default) and gtsam's, the reference it is measured against."""
 WINDOW_S = 300.0
 """Seconds of recording per window of the fixed-lag smoother (graph built and held per window)."""
+RELIN_WINDOW_S = 3.0
+"""Seconds back from the newest keyframe that the fixed-lag smoother relinearises (docs/graph.md)."""
 
 
 @dataclass
@@ -111,7 +118,7 @@ VAGUE_SIGMA = 1e3
 """Sigma of the vague prior on every handed-over state (tangent units: rad, m, m/s, ...)."""
 
 
-def _handover(engine: gtsam.IncrementalFixedLagSmoother, cg: ClassicalGraph, k: int, shared: list[int]) -> Handover:
+def _handover(engine: TimeOrderedFixedLag | GtsamFixedLag, cg: ClassicalGraph, k: int, shared: list[int]) -> Handover:
     """The marginal on keyframe k's states and ``shared`` (see :class:`Handover`).
 
     The smoother's factors are linearised at its estimate; stiff ties (``TIE_SIGMA``, not
@@ -169,6 +176,8 @@ def _solve_window(
     progress: bool,
     on_update: Callable[[float], None] | None,
     start: NavState | None = None,
+    relin_window_s: float | None = RELIN_WINDOW_S,
+    engine_name: str = "time-ordered",
 ) -> _WindowResult:
     """One window: keyframes from the start (or ``handover``) on; poses up to the last keyframe at or before ``t_cut``."""
     if handover is not None:
@@ -179,8 +188,12 @@ def _solve_window(
     n = len(cg.kf_t)
     values = initial_values(rec, cg, start) if handover is None else handover.values
     fixed_lag = smoother == "fixed-lag"
-    engine = gtsam.IncrementalFixedLagSmoother(lag_s, _isam2_params()) if fixed_lag else gtsam.ISAM2(_isam2_params())
     shared = [key for key in (PSI0_KEY, HARD_IRON_KEY) if values.exists(key)]
+    if fixed_lag:
+        relin_keyframes = None if relin_window_s is None else max(1, round(relin_window_s * config.keyframe_hz))
+        engine = FIXED_LAG_ENGINES[engine_name](lag_s, _isam2_params(), shared, relin_keyframes)
+    else:
+        engine = gtsam.ISAM2(_isam2_params())
     on_samples = np.isin(cg.kf_t, rec.imu.t)
     last = n - 1
     if t_cut is not None:
@@ -208,8 +221,7 @@ def _solve_window(
         new = copy_keys(values, _keyframe_keys(cg, k) + (shared if k == 0 else []))
         t0 = time.perf_counter()
         if fixed_lag:
-            stamps = {key: float(cg.kf_t[k]) for key in list(new.keys()) + shared}
-            engine.update(factors, new, stamps)
+            engine.update(factors, new, k, float(cg.kf_t[k]))
         else:
             engine.update(factors, new)
         estimate = engine.calculateEstimate()
@@ -248,6 +260,8 @@ def solve_incremental(
     on_update: Callable[[float], None] | None = None,
     window_s: float = WINDOW_S,
     start: NavState | None = None,
+    relin_window_s: float | None = RELIN_WINDOW_S,
+    engine: str = "time-ordered",
 ) -> IncrementalResult:
     """Estimate ``rec`` keyframe by keyframe with ``smoother`` ('isam2' or 'fixed-lag').
 
@@ -257,12 +271,16 @@ def solve_incremental(
     lag, see the module docstring); ISAM2 keeps every state and runs as one window.
     ``on_update(t)`` is called after every update with the keyframe's time (s; benchmarks
     sample memory and time there). ``start``: the first keyframe's state (default
-    :func:`initial_state` of the first window). The incremental smoothers keep an IMU-bias state
+    :func:`initial_state` of the first window). ``relin_window_s``: how far back (s) the
+    fixed-lag smoother relinearises (None: the whole lag); ``engine``: the fixed-lag engine, a key of
+    ``FIXED_LAG_ENGINES`` ('gtsam' relinearises the whole lag). The incremental smoothers keep an IMU-bias state
     per keyframe (``config.bias_node_s`` is not used): the lag and the windows' hand-over are per
     keyframe, and a node's bias would be read by keyframes on both sides of them.
     """
     if smoother not in ("isam2", "fixed-lag"):
         raise ValueError(f"smoother must be 'isam2' or 'fixed-lag', got {smoother!r}")
+    if engine not in FIXED_LAG_ENGINES:
+        raise ValueError(f"engine must be one of {sorted(FIXED_LAG_ENGINES)}, got {engine!r}")
     config = dataclasses.replace(config or GraphConfig(), bias_node_s=None)
     source = MemoryWindows(rec) if isinstance(rec, Recording) else rec
     t_first, t_last = float(source.imu_t[0]), float(source.imu_t[-1])
@@ -278,7 +296,7 @@ def solve_incremental(
         rec_w = source.window(t_a, t_b)
         if handover is not None and rec_w.imu2 is not None:
             rec_w.imu2 = shifted(rec_w.imu2, parts[0].imu2_offset_s)
-        part = _solve_window(rec_w, window_config, smoother, lag_s, handover, t_cut, progress, on_update, start)
+        part = _solve_window(rec_w, window_config, smoother, lag_s, handover, t_cut, progress, on_update, start, relin_window_s, engine)
         # the second IMU's clock offset is estimated once, on the first window
         window_config = dataclasses.replace(config, align_imu2_clock=False)
         parts.append(part)

@@ -1,0 +1,92 @@
+"""The time-ordered fixed-lag smoother against gtsam's IncrementalFixedLagSmoother."""
+
+from __future__ import annotations
+
+import warnings
+
+import gtsam
+import numpy as np
+import pytest
+from synthetic import kinematic_recording
+
+from mario_fg.data.trajectory import ground_truth_trajectory
+from mario_fg.eval import evaluate_trajectories
+from mario_fg.graph import incremental
+from mario_fg.graph.config import SENSOR_SETS, GraphConfig
+from mario_fg.graph.fixed_lag import TimeOrderedFixedLag
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    return kinematic_recording(30.0, seed=1, noise=True)
+
+
+def _solve(rec, sensors, lag_s, relin_window_s, engine="time-ordered", monkeypatch=None, factory=None):
+    config = GraphConfig(sensors=SENSOR_SETS[sensors], attitude_prior=False)
+    if factory is not None:
+        monkeypatch.setitem(incremental.FIXED_LAG_ENGINES, engine, factory)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return incremental.solve_incremental(rec, config, "fixed-lag", lag_s, relin_window_s=relin_window_s, engine=engine)
+
+
+def test_relinearising_the_whole_lag_is_gtsams_fixed_lag_smoother(noisy):
+    """Same factors, same relinearisation: only the elimination order differs, so the estimates agree
+    to round-off (the magnetometer's shared states included)."""
+    ours = _solve(noisy, "all", 3.0, None)
+    theirs = _solve(noisy, "all", 3.0, None, engine="gtsam")
+    np.testing.assert_array_equal(ours.trajectory.t, theirs.trajectory.t)
+    assert np.max(np.linalg.norm(ours.trajectory.p - theirs.trajectory.p, axis=1)) < 1e-4
+
+
+@pytest.mark.parametrize("sensors", ["base", "baro", "mag", "sec-imu", "all"])
+def test_short_relinearisation_window_keeps_the_whole_lag_answer(noisy, sensors):
+    """Relinearising the newest 1 s of a 4-s lag (3 to 5 states per keyframe, with and without the
+    shared states): every keyframe estimated and no less accurate than relinearising the whole lag
+    (measured, ATE m whole / 1 s: base 16.29 / 16.29, baro 12.67 / 4.96, mag 13.55 / 13.22,
+    sec-imu 8.14 / 8.14, all 6.89 / 2.94; this recording drifts, so the answers differ by metres)."""
+    whole = _solve(noisy, sensors, 4.0, None)
+    short = _solve(noisy, sensors, 4.0, 1.0)
+    np.testing.assert_array_equal(short.trajectory.t, whole.trajectory.t)
+    gt = ground_truth_trajectory(noisy.ground_truth)
+    ate_whole, ate_short = (evaluate_trajectories(r.trajectory, gt).metrics["ate"] for r in (whole, short))
+    assert np.all(np.isfinite(short.trajectory.p))
+    assert ate_short <= 1.05 * ate_whole + 0.05, (ate_short, ate_whole)
+
+
+def _recording_engine(engines: list[TimeOrderedFixedLag]):
+    def make(*args):
+        engines.append(TimeOrderedFixedLag(*args))
+        return engines[-1]
+
+    return make
+
+
+def test_window_holds_the_lag_and_the_shared_states(noisy, monkeypatch):
+    lag_s = 2.0
+    engines: list[TimeOrderedFixedLag] = []
+    _solve(noisy, "all", lag_s, incremental.RELIN_WINDOW_S, monkeypatch=monkeypatch, factory=_recording_engine(engines))
+    config = GraphConfig()
+    estimate = engines[-1].calculateEstimate()
+    poses = [key for key in estimate.keys() if chr(gtsam.Symbol(key).chr()) == "x"]
+    assert len(poses) == round(lag_s * config.keyframe_hz) + 1
+    assert all(estimate.exists(key) for key in engines[-1].shared) and len(engines[-1].shared) == 2
+
+
+def test_isams_own_batch_order_is_put_back_in_time_order(noisy, monkeypatch):
+    """With FULL_SHARE out of reach, relinearisation steps of 3 s in a 4-s lag affect most of the
+    window and fall to ISAM2's batch order with a partial set of groups: the smoother re-eliminates
+    the window in time order before it marginalises (without that, marginalisation crashed the process). The answer is
+    the default path's up to round-off, which this drifting recording amplifies (measured ATE 5.83
+    against 6.15 m; with the whole lag relinearised, where neither path reorders, 6.891 both)."""
+    from mario_fg.graph import fixed_lag
+
+    engines: list[TimeOrderedFixedLag] = []
+    default = _solve(noisy, "all", 4.0, 3.0)
+    monkeypatch.setattr(fixed_lag, "FULL_SHARE", 2.0)
+    forced = _solve(noisy, "all", 4.0, 3.0, monkeypatch=monkeypatch, factory=_recording_engine(engines))
+    assert sum(e.reorders for e in engines) > 0
+    np.testing.assert_array_equal(forced.trajectory.t, default.trajectory.t)
+    gt = ground_truth_trajectory(noisy.ground_truth)
+    ate_default, ate_forced = (evaluate_trajectories(r.trajectory, gt).metrics["ate"] for r in (default, forced))
+    assert abs(ate_forced - ate_default) < 0.25 * ate_default, (ate_forced, ate_default)
