@@ -115,13 +115,14 @@ def _estimate(args: tuple[str, str, float, float, float, dict, str]) -> dict:
     from mario_fg.data.trajectory import ground_truth_trajectory
     from mario_fg.data.windows import FileWindows
     from mario_fg.eval import evaluate_trajectories
+    from mario_fg.graph.incremental import RELIN_WINDOW_S
     from mario_fg.pipeline import EstimatorSpec, estimate_windows
 
     path, sensors, lag, block_s, window_s, payload, out = args
     rss_start = _rss_mb()
     source = FileWindows(path)
     head = {
-        "method": f"classical +{sensors}, fixed-lag {lag:g} s, windows of {window_s:g} s read from disk",
+        "method": f"classical +{sensors}, fixed-lag {lag:g} s (relinearised over the newest {RELIN_WINDOW_S:g} s), windows of {window_s:g} s read from disk",
         "recording_s": float(source.imu_t[-1] - source.imu_t[0]),
         "rss_mb_at_start": rss_start,
         "rss_mb_after_reading_timestamps": _rss_mb(),

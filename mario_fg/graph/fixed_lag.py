@@ -14,10 +14,10 @@ j lies below that of j + 1, so
 - an update re-eliminates exactly the keyframes from the oldest one its factors touch onwards,
   plus the shared states: a normal update the newest two keyframes or so;
 - relinearisation (every ``relinearizeSkip`` updates) is limited to the newest
-  ``relin_keyframes`` keyframes (older ones keep their linearisation point until they are
-  marginalised; the shared states are fixed anyway from the first marginalisation on, since the
-  marginal factors hold them), so it re-eliminates only that part of the window plus the
-  keyframes its factors reach back to.
+  ``relin_keyframes`` keyframes; older ones keep their linearisation point until they are
+  marginalised (the shared states are fixed anyway from the first marginalisation on, since the
+  marginal factors hold them). So a relinearisation re-eliminates only that part of the window
+  plus the keyframes its factors reach back to.
 
 With ``relin_keyframes`` covering the lag this is the same estimator as gtsam's smoother
 (tests/graph/test_fixed_lag.py). What keeps the time order (each measured to break it):
@@ -52,7 +52,9 @@ order (ISAM2 itself switches to its own batch order at 65 %)."""
 
 class TimeOrderedFixedLag:
     """Fixed-lag smoother: ``update(factors, values, k, t)`` adds keyframe k at time t (s) and
-    marginalises the keyframes older than ``t - lag_s``; ``shared`` keys are never marginalised."""
+    marginalises the keyframes older than ``t - lag_s``; ``shared`` keys are never marginalised.
+    ``relin_keyframes``: how many newest keyframes a relinearisation (every
+    ``params.relinearizeSkip`` updates) reaches (None: the whole lag, gtsam's smoother)."""
 
     def __init__(self, lag_s: float, params: gtsam.ISAM2Params, shared: list[int], relin_keyframes: int | None) -> None:
         self.isam = gtsam.ISAM2(params)
@@ -67,6 +69,7 @@ class TimeOrderedFixedLag:
         self._keys: dict[int, list[int]] = {}  # keyframe -> its keys in the smoother
         self._t: dict[int, float] = {}
         self._reach: dict[int, int] = {}  # keyframe -> oldest keyframe a factor on it touches
+        self._involved: set[int] = set()  # keys in some factor: ISAM2 knows no others in its tree
 
     def _keyframe(self, key: int) -> int | None:
         return None if key in self.shared else int(gtsam.Symbol(key).index())
@@ -80,6 +83,7 @@ class TimeOrderedFixedLag:
         self._t[k] = t
         oldest = k
         for i in range(factors.size()):
+            self._involved.update(factors.at(i).keys())
             touched = [j for j in map(self._keyframe, factors.at(i).keys()) if j is not None]
             if touched:
                 lo = min(touched)
@@ -95,8 +99,8 @@ class TimeOrderedFixedLag:
                 first = max(low, top - self.relin_keyframes + 1)
                 oldest = max(low, min([oldest] + [self._reach.get(j, j) for j in range(first, top + 1)]))
                 params.noRelinKeys = self._key_list(self.shared, range(low, first))
-        n_total = sum(map(len, self._keys.values())) + len(self.shared)
-        n_ordered = sum(len(self._keys.get(j, [])) for j in range(oldest, top + 1)) + len(self.shared)
+        n_total = self._key_list(self.shared, range(low, top + 1)).size()
+        n_ordered = self._key_list(self.shared, range(oldest, top + 1)).size()
         if n_ordered >= FULL_SHARE * n_total:
             oldest = low
         base = max(low, oldest - MARGIN_KEYFRAMES, top + 2 - n_ordered)
@@ -107,7 +111,8 @@ class TimeOrderedFixedLag:
             self._reorder(low, top)
         leaves = self._key_list([], [j for j in self._keys if self._t[j] < t - self.lag_s])
         for j in [j for j in self._keys if self._t[j] < t - self.lag_s]:
-            del self._keys[j], self._t[j]
+            self._involved.difference_update(self._keys.pop(j))
+            del self._t[j]
             self._reach.pop(j, None)
         if leaves.size():
             self.isam.marginalizeLeaves(leaves)
@@ -116,10 +121,11 @@ class TimeOrderedFixedLag:
     def _key_list(self, first: list[int], keyframes, skip: gtsam.Values | None = None) -> gtsam.KeyList:
         out = gtsam.KeyList()
         for key in first:
-            out.push_back(key)
+            if key in self._involved:
+                out.push_back(key)
         for j in keyframes:
             for key in self._keys.get(j, []):
-                if skip is None or not skip.exists(key):
+                if key in self._involved and (skip is None or not skip.exists(key)):
                     out.push_back(key)
         return out
 
@@ -128,9 +134,11 @@ class TimeOrderedFixedLag:
         groups = gtsam.KeyGroupMap()
         for j in range(base, top + 1):
             for key in self._keys.get(j, []):
-                groups.insert2(key, j - base)
+                if key in self._involved:
+                    groups.insert2(key, j - base)
         for key in self.shared:
-            groups.insert2(key, top - base + 1)
+            if key in self._involved:
+                groups.insert2(key, top - base + 1)
         return groups
 
     def _reorder(self, low: int, top: int) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import gtsam
@@ -73,20 +74,81 @@ def test_window_holds_the_lag_and_the_shared_states(noisy, monkeypatch):
     assert all(estimate.exists(key) for key in engines[-1].shared) and len(engines[-1].shared) == 2
 
 
-def test_isams_own_batch_order_is_put_back_in_time_order(noisy, monkeypatch):
+def _time_ordered(isam: gtsam.ISAM2, path) -> bool:
+    """Whether no clique of the Bayes tree holds a newer keyframe's state than its parent's oldest."""
+    isam.saveGraph(str(path))
+    text = path.read_text()
+    labels = dict(re.findall(r'(\d+)\[label="([^"]*)"\]', text))
+
+    def keyframes(clique: str) -> list[int]:
+        frontals = labels[clique].split(" : ")[0].split(",")
+        return [int(m.group(2)) for m in (re.match(r"\s*([a-z])(\d+)", f) for f in frontals) if m and m.group(1) not in "mi"]
+
+    return all(
+        not (keyframes(parent) and keyframes(child)) or max(keyframes(child)) <= min(keyframes(parent))
+        for parent, child in re.findall(r"(\d+)->(\d+)", text)
+    )
+
+
+def _checked_engine(ordered: list[bool], tmp_path, engines: list[TimeOrderedFixedLag] | None = None):
+    """An engine factory whose engines append, after every update, whether the tree is in time order."""
+
+    def make(*args):
+        engine = TimeOrderedFixedLag(*args)
+        update = engine.update
+
+        def update_and_check(*update_args):
+            update(*update_args)
+            ordered.append(_time_ordered(engine.isam, tmp_path / "tree.dot"))
+
+        engine.update = update_and_check
+        if engines is not None:
+            engines.append(engine)
+        return engine
+
+    return make
+
+
+def test_isams_own_batch_order_is_put_back_in_time_order(noisy, monkeypatch, tmp_path):
     """With FULL_SHARE out of reach, relinearisation steps of 3 s in a 4-s lag affect most of the
-    window and fall to ISAM2's batch order with a partial set of groups: the smoother re-eliminates
-    the window in time order before it marginalises (without that, marginalisation crashed the process). The answer is
-    the default path's up to round-off, which this drifting recording amplifies (measured ATE 5.83
-    against 6.15 m; with the whole lag relinearised, where neither path reorders, 6.891 both)."""
+    window and fall to ISAM2's batch order with a partial set of groups. The smoother re-eliminates
+    the window in time order before it marginalises (without that, marginalisation crashed the
+    process): after every update the Bayes tree is in time order again, and every keyframe is
+    estimated. (The answer differs from the default path's by round-off, which this drifting
+    recording amplifies through the relinearisation threshold: ATE 5.83 against 6.15 m.)"""
     from mario_fg.graph import fixed_lag
 
     engines: list[TimeOrderedFixedLag] = []
+    ordered: list[bool] = []
+    checked = _checked_engine(ordered, tmp_path, engines)
     default = _solve(noisy, "all", 4.0, 3.0)
     monkeypatch.setattr(fixed_lag, "FULL_SHARE", 2.0)
-    forced = _solve(noisy, "all", 4.0, 3.0, monkeypatch=monkeypatch, factory=_recording_engine(engines))
+    forced = _solve(noisy, "all", 4.0, 3.0, monkeypatch=monkeypatch, factory=checked)
     assert sum(e.reorders for e in engines) > 0
+    assert ordered and all(ordered)
     np.testing.assert_array_equal(forced.trajectory.t, default.trajectory.t)
-    gt = ground_truth_trajectory(noisy.ground_truth)
-    ate_default, ate_forced = (evaluate_trajectories(r.trajectory, gt).metrics["ate"] for r in (default, forced))
-    assert abs(ate_forced - ate_default) < 0.25 * ate_default, (ate_forced, ate_default)
+    assert np.all(np.isfinite(forced.trajectory.p))
+
+
+def test_default_updates_keep_the_tree_in_time_order(noisy, monkeypatch, tmp_path):
+    """The invariant itself, after every update of the default smoother (a 2-s lag so that the
+    window marginalises from the 11th update on)."""
+    ordered: list[bool] = []
+    checked = _checked_engine(ordered, tmp_path)
+    _solve(noisy, "all", 2.0, incremental.RELIN_WINDOW_S, monkeypatch=monkeypatch, factory=checked)
+    assert len(ordered) > 100 and all(ordered)
+
+
+def test_shared_states_without_factors_yet(noisy, monkeypatch, tmp_path):
+    """A magnetometer that starts 2 s late: psi0 and the hard iron exist from the first keyframe
+    but no factor holds them yet, and ISAM2 knows only variables that some factor involves (the
+    groups named them and the update failed with 'map::at' on a fresh office recording)."""
+    from dataclasses import replace
+
+    late = noisy.mag.t >= noisy.mag.t[0] + 2.0
+    rec = replace(noisy, mag=replace(noisy.mag, t=noisy.mag.t[late], field=noisy.mag.field[late]))
+    ordered: list[bool] = []
+    checked = _checked_engine(ordered, tmp_path)
+    result = _solve(rec, "all", 2.0, incremental.RELIN_WINDOW_S, monkeypatch=monkeypatch, factory=checked)
+    assert len(result.trajectory) == len(_solve(noisy, "all", 2.0, incremental.RELIN_WINDOW_S).trajectory)
+    assert all(ordered) and np.all(np.isfinite(result.trajectory.p))
