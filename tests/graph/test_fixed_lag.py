@@ -152,3 +152,22 @@ def test_shared_states_without_factors_yet(noisy, monkeypatch, tmp_path):
     result = _solve(rec, "all", 2.0, incremental.RELIN_WINDOW_S, monkeypatch=monkeypatch, factory=checked)
     assert len(result.trajectory) == len(_solve(noisy, "all", 2.0, incremental.RELIN_WINDOW_S).trajectory)
     assert all(ordered) and np.all(np.isfinite(result.trajectory.p))
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="the fixed lag loses the heading on this walk (docs/graph.md: the marginal formed while heading and hard iron are inseparable)")
+def test_fixed_lag_keeps_the_heading_on_a_walk_that_barely_turns():
+    """Fresh walk, seed 9917, 300 s, sensor start, no truth: the batch graph and ISAM2 hold the heading
+    (RMSE 0.85 / 0.80 deg, yaw-aligned), every fixed-lag setting measured lost it (41-99 deg). Passes
+    once the fixed lag keeps it within 5 deg."""
+    from dataclasses import replace
+
+    from mario_fg import pipeline
+    from mario_fg.sim import SimConfig, simulate_recording
+
+    rec = simulate_recording(SimConfig(duration=300.0, seed=9917, scenario="walk"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        est = pipeline.estimate(replace(rec, ground_truth=None), pipeline.EstimatorSpec(method="classical", sensors="all", smoother="fixed-lag"))
+    metrics = evaluate_trajectories(est.trajectory, ground_truth_trajectory(rec.ground_truth), align="yaw").metrics
+    assert metrics["heading_rmse_deg"] < 5.0, metrics["heading_rmse_deg"]
