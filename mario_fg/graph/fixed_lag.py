@@ -83,8 +83,9 @@ class TimeOrderedFixedLag:
         self._t[k] = t
         oldest = k
         for i in range(factors.size()):
-            self._involved.update(factors.at(i).keys())
-            touched = [j for j in map(self._keyframe, factors.at(i).keys()) if j is not None]
+            keys = factors.at(i).keys()
+            self._involved.update(keys)
+            touched = [j for j in map(self._keyframe, keys) if j is not None]
             if touched:
                 lo = min(touched)
                 oldest = min(oldest, lo)
@@ -98,36 +99,33 @@ class TimeOrderedFixedLag:
             else:
                 first = max(low, top - self.relin_keyframes + 1)
                 oldest = max(low, min([oldest] + [self._reach.get(j, j) for j in range(first, top + 1)]))
-                params.noRelinKeys = self._key_list(self.shared, range(low, first))
-        n_total = self._key_list(self.shared, range(low, top + 1)).size()
-        n_ordered = self._key_list(self.shared, range(oldest, top + 1)).size()
+                params.noRelinKeys = _key_list(self._involved_keys(self.shared, range(low, first)))
+        n_total = len(self._involved_keys(self.shared, range(low, top + 1)))
+        n_ordered = len(self._involved_keys(self.shared, range(oldest, top + 1)))
         if n_ordered >= FULL_SHARE * n_total:
             oldest = low
         base = max(low, oldest - MARGIN_KEYFRAMES, top + 2 - n_ordered)
         params.constrainedKeys = self._groups(base, top)
-        params.extraReelimKeys = self._key_list([], range(oldest, top + 1), skip=values)
+        params.extraReelimKeys = _key_list(self._involved_keys([], range(oldest, top + 1), skip=values))
         result = self.isam.update(factors, values, params)
         if result.getBatchReorderTriggered() and base > low:
             self._reorder(low, top)
-        leaves = self._key_list([], [j for j in self._keys if self._t[j] < t - self.lag_s])
-        for j in [j for j in self._keys if self._t[j] < t - self.lag_s]:
+        old = [j for j in self._keys if self._t[j] < t - self.lag_s]
+        leaves = self._involved_keys([], old)
+        for j in old:
             self._involved.difference_update(self._keys.pop(j))
             del self._t[j]
             self._reach.pop(j, None)
-        if leaves.size():
-            self.isam.marginalizeLeaves(leaves)
+        if leaves:
+            self.isam.marginalizeLeaves(_key_list(leaves))
             self._marginalised = True
 
-    def _key_list(self, first: list[int], keyframes, skip: gtsam.Values | None = None) -> gtsam.KeyList:
-        out = gtsam.KeyList()
-        for key in first:
-            if key in self._involved:
-                out.push_back(key)
+    def _involved_keys(self, first: list[int], keyframes, skip: gtsam.Values | None = None) -> list[int]:
+        """The keys among ``first`` and those of ``keyframes`` that some factor holds, less those in ``skip``."""
+        keys = [key for key in first if key in self._involved]
         for j in keyframes:
-            for key in self._keys.get(j, []):
-                if key in self._involved and (skip is None or not skip.exists(key)):
-                    out.push_back(key)
-        return out
+            keys += [key for key in self._keys.get(j, []) if key in self._involved and (skip is None or not skip.exists(key))]
+        return keys
 
     def _groups(self, base: int, top: int) -> gtsam.KeyGroupMap:
         """Ordering groups: keyframes from ``base`` on in time order (0, 1, ...), the shared states last."""
@@ -150,8 +148,8 @@ class TimeOrderedFixedLag:
         self._count += 1
         params = gtsam.ISAM2UpdateParams()
         params.constrainedKeys = self._groups(low, top)
-        params.extraReelimKeys = self._key_list([], range(low, top + 1))
-        params.noRelinKeys = self._key_list(self.shared, range(low, top + 1))
+        params.extraReelimKeys = _key_list(self._involved_keys([], range(low, top + 1)))
+        params.noRelinKeys = _key_list(self._involved_keys(self.shared, range(low, top + 1)))
         self.isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values(), params)
         self.reorders += 1
 
@@ -160,6 +158,13 @@ class TimeOrderedFixedLag:
 
     def getFactors(self) -> gtsam.NonlinearFactorGraph:
         return self.isam.getFactorsUnsafe()
+
+
+def _key_list(keys: list[int]) -> gtsam.KeyList:
+    out = gtsam.KeyList()
+    for key in keys:
+        out.push_back(key)
+    return out
 
 
 class GtsamFixedLag:

@@ -55,25 +55,6 @@ def test_short_relinearisation_window_keeps_the_whole_lag_answer(noisy, sensors)
     assert ate_short <= 1.05 * ate_whole + 0.05, (ate_short, ate_whole)
 
 
-def _recording_engine(engines: list[TimeOrderedFixedLag]):
-    def make(*args):
-        engines.append(TimeOrderedFixedLag(*args))
-        return engines[-1]
-
-    return make
-
-
-def test_window_holds_the_lag_and_the_shared_states(noisy, monkeypatch):
-    lag_s = 2.0
-    engines: list[TimeOrderedFixedLag] = []
-    _solve(noisy, "all", lag_s, incremental.RELIN_WINDOW_S, monkeypatch=monkeypatch, factory=_recording_engine(engines))
-    config = GraphConfig()
-    estimate = engines[-1].calculateEstimate()
-    poses = [key for key in estimate.keys() if chr(gtsam.Symbol(key).chr()) == "x"]
-    assert len(poses) == round(lag_s * config.keyframe_hz) + 1
-    assert all(estimate.exists(key) for key in engines[-1].shared) and len(engines[-1].shared) == 2
-
-
 def _time_ordered(isam: gtsam.ISAM2, path) -> bool:
     """Whether no clique of the Bayes tree holds a newer keyframe's state than its parent's oldest."""
     isam.saveGraph(str(path))
@@ -90,23 +71,36 @@ def _time_ordered(isam: gtsam.ISAM2, path) -> bool:
     )
 
 
-def _checked_engine(ordered: list[bool], tmp_path, engines: list[TimeOrderedFixedLag] | None = None):
-    """An engine factory whose engines append, after every update, whether the tree is in time order."""
+def _checked_engine(ordered: list[bool] | None, tmp_path, engines: list[TimeOrderedFixedLag] | None = None):
+    """An engine factory that collects its engines in ``engines`` and whose engines append to
+    ``ordered``, after every update, whether the tree is in time order (no check with None)."""
 
     def make(*args):
         engine = TimeOrderedFixedLag(*args)
-        update = engine.update
+        if ordered is not None:
+            update = engine.update
 
-        def update_and_check(*update_args):
-            update(*update_args)
-            ordered.append(_time_ordered(engine.isam, tmp_path / "tree.dot"))
+            def update_and_check(*update_args):
+                update(*update_args)
+                ordered.append(_time_ordered(engine.isam, tmp_path / "tree.dot"))
 
-        engine.update = update_and_check
+            engine.update = update_and_check
         if engines is not None:
             engines.append(engine)
         return engine
 
     return make
+
+
+def test_window_holds_the_lag_and_the_shared_states(noisy, monkeypatch, tmp_path):
+    lag_s = 2.0
+    engines: list[TimeOrderedFixedLag] = []
+    _solve(noisy, "all", lag_s, incremental.RELIN_WINDOW_S, monkeypatch=monkeypatch, factory=_checked_engine(None, tmp_path, engines))
+    config = GraphConfig()
+    estimate = engines[-1].calculateEstimate()
+    poses = [key for key in estimate.keys() if chr(gtsam.Symbol(key).chr()) == "x"]
+    assert len(poses) == round(lag_s * config.keyframe_hz) + 1
+    assert all(estimate.exists(key) for key in engines[-1].shared) and len(engines[-1].shared) == 2
 
 
 def test_isams_own_batch_order_is_put_back_in_time_order(noisy, monkeypatch, tmp_path):
