@@ -1,6 +1,6 @@
 """Calibrate the learned factors and PoseNet gait cues on the benchmark protocol's validation split.
 
-    python scripts/calibrate_learned.py [--recordings 2] [--select 2] [--backbones tlio airio ronin eqnio] [--models ...] [--no-gait]
+    python scripts/calibrate_learned.py [--recordings 2] [--select 2] [--backbones tlio airio ronin eqnio] [--models ...] [--no-gait | --gait-only] [--posenet NAME]
 
 Data: the shipped models' data (``mario_fg.train.config.SHIPPED_DATA``: the benchmark protocol,
 ``mario_fg.sim.benchmark.PROTOCOL``); validation subjects only (never the test split): every second
@@ -141,9 +141,10 @@ def pick_overlap(ates: dict[str, float], taus: dict[str, float]) -> str:
     return max(close, key=lambda k: (taus[k], -list(ates).index(k)))
 
 
-def calibrate_gait(recs: list[tuple]) -> dict:
-    """Stillness threshold, zero-velocity sigma and the stance-kinematics velocity's gain / sigma."""
-    base = GaitConfig(still_speed_max=np.inf)
+def calibrate_gait(recs: list[tuple], posenet: str = GaitConfig.posenet) -> dict:
+    """Stillness threshold, zero-velocity sigma and the stance-kinematics velocity's gain / sigma of the
+    shipped PoseNet ``posenet`` (recorded in the entry, so that the graph runs the PoseNet it was fitted on)."""
+    base = GaitConfig(posenet=posenet, still_speed_max=np.inf)
     fastest, still, v_hat, v = [], [], [], []
     for st, ends in recs:
         ends = ends[(ends >= 0) & (ends < len(st))]
@@ -167,6 +168,7 @@ def calibrate_gait(recs: list[tuple]) -> dict:
     errs = [a - gain * b for a, b in zip(v, v_hat)]
     cal = fit_calibration(errs, [np.tile(np.diag(sigma**2), (len(e), 1, 1)) for e in errs], KEYFRAME_HZ, int(MAX_LAG_S * KEYFRAME_HZ))
     return {
+        "posenet": posenet,
         "still_speed_max": thr,
         "still_precision": precision,
         "still_recall": recall,
@@ -215,7 +217,7 @@ def _report(cal: dict) -> str:
         lines.append(f"| {backbone} | {', '.join(sel.get('recordings', []))} | " + " | ".join(f"{sel['ate'][k]:.2f}" for k in ("none", "window", "full")) + f" | {sel['chosen']} |")
     lines += [
         "",
-        "## PoseNet gait cues (entry `posenet-gait`)",
+        f"## PoseNet gait cues (entry `posenet-gait`, PoseNet `{gait.get('posenet', 'posenet')}`)",
         "",
         f"- Stillness: threshold {gait['still_speed_max']:.3f} m/s on the fastest predicted foot (relative to the head), the largest with "
         f"precision >= {MIN_PRECISION} against true stillness (head speed < {STILL_SPEED} m/s over the window; {gait['still_true_fraction']:.1%} of keyframes): "
@@ -245,6 +247,8 @@ def main() -> int:
     ap.add_argument("--backbones", nargs="+", default=list(MEASUREMENT_KIND), choices=list(MEASUREMENT_KIND))
     ap.add_argument("--models", nargs="*", default=[], help="only these shipped models (each backbone's base among them); default: all of --backbones")
     ap.add_argument("--no-gait", action="store_true", help="keep the existing gait-cue entry")
+    ap.add_argument("--gait-only", action="store_true", help="fit the gait-cue entry only (every model's entry kept)")
+    ap.add_argument("--posenet", default=GaitConfig.posenet, help="the shipped PoseNet of the gait cues (default %(default)s)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     val = split_files(benchmark_root(DATA), "val")
@@ -259,7 +263,9 @@ def main() -> int:
             recs[source] = [(cached_streams(f, source, DATA.resolved_cache()), e) for f, e in zip(files, ends)]
         return recs[source]
 
-    names = [m for m in list_models() if model_arch(m)[0] in args.backbones and (not args.models or m in args.models)]
+    if args.gait_only and args.no_gait:
+        ap.error("--gait-only and --no-gait leave nothing to fit")
+    names = [] if args.gait_only else [m for m in list_models() if model_arch(m)[0] in args.backbones and (not args.models or m in args.models)]
     missing = sorted({f"{model_arch(m)[0]}-base" for m in names} - set(names))
     if missing:
         ap.error(f"--models must include {', '.join(missing)} (the overlap is chosen on each backbone's base model)")
@@ -279,7 +285,7 @@ def main() -> int:
     old = json.loads(CALIBRATION_FILE.read_text()) if CALIBRATION_FILE.exists() else {}
     kept = {k: v for k, v in old.get("models", {}).items() if (k == CALIBRATION_NAME and args.no_gait) or (k != CALIBRATION_NAME and k not in models and k in list_models())}
     if not args.no_gait:
-        kept[CALIBRATION_NAME] = {**calibrate_gait(fit_recordings("imu")), "attitude": "imu", "command": command, "recordings": [f.name for f in files]}
+        kept[CALIBRATION_NAME] = {**calibrate_gait(fit_recordings("imu"), args.posenet), "attitude": "imu", "command": command, "recordings": [f.name for f in files]}
         print("gait", kept[CALIBRATION_NAME], flush=True)
     data = f"the benchmark protocol (mario_fg.sim.benchmark.PROTOCOL), split val, keyframes {KEYFRAME_HZ:g} Hz"
     cal = {"data": data, "models": {**kept, **keep_unchanged(old.get("models", {}), models)}, "overlap_selection": {**old.get("overlap_selection", {}), **selection}}

@@ -1,6 +1,6 @@
 """PoseNet on held-out simulated subjects: pose (MPJPE, PA-MPJPE, joint angle) and gait (stance, foot velocity).
 
-    python scripts/net_posenet_eval.py [--model posenet-v2] [--split test]
+    python scripts/net_posenet_eval.py [--model posenet-v3] [--split test]
 
 Data: the benchmark protocol (scripts/train_shipped.py DATA; test subjects unseen in training and
 validation). Non-overlapping 400-sample (2 s) windows, PoseNet's state reset per window, metrics
@@ -17,7 +17,6 @@ velocity in the heading frame). Writes results/posenet.json and .md.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from mario_fg.atomic import write_report
 from mario_fg.nets.losses import gait_warmup
 from mario_fg.nets.registry import load_model
 from mario_fg.train.config import SHIPPED_DATA as DATA
@@ -54,7 +54,7 @@ def gait_cue_figures(pred: dict, target: dict) -> dict[str, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--model", default="posenet-v2")
+    ap.add_argument("--model", default="posenet-v3")
     ap.add_argument("--split", default="test")
     ap.add_argument("--orientations", nargs="+", default=["imu"], choices=["gt", "imu"])
     ap.add_argument("--out", default="results/posenet")
@@ -79,7 +79,6 @@ def main() -> int:
               "results": rows}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
     lines = [
         "# PoseNet on held-out simulated subjects",
         "",
@@ -99,7 +98,7 @@ def main() -> int:
                      f"{r['stance_foot_agreement']:.3f} | {r['foot_vel_rmse_m_s']:.2f} | {r['velocity_cue_rmse_m_s']:.2f} |")
     lines.append(f"\nHead speed while walking (RMS, the scale of the velocity cue): {rows['imu']['head_speed_rms_m_s']:.2f} m/s.")
     lines += ["", "Paper (Nymeria, real data, not comparable): PoseNet MPJPE 101.24 mm, PA-MPJPE 78.71 mm.", ""]
-    out.with_suffix(".md").write_text("\n".join(lines))
+    write_report(out, result, "\n".join(lines))
     return 0
 
 

@@ -1,6 +1,6 @@
 """Train the shipped networks on the simulated benchmark and write mario_fg/weights/.
 
-    python scripts/train_shipped.py [--models posenet tlio-base ...] [--cache DIR] [--runs DIR]
+    python scripts/train_shipped.py [--models posenet-v3 tlio-base ...] [--cache DIR] [--runs DIR]
 
 Order: PoseNet first (the pose sensor sets load it frozen), then every backbone for the
 sensor sets base, pose, all, sec-imu, baro, mag, then the TLIO +All fusion and gravity ablations. Each model's best validation checkpoint (validation inputs use
@@ -47,13 +47,15 @@ class Budget(NamedTuple):
 
 
 BUDGET: dict[str, Budget] = {
-    "posenet": Budget(4, 1920, 2, 1600, batch=32, lr=3e-3),
+    "posenet": Budget(40, 3200, 4, 1600, batch=32, lr=3e-3),
     "tlio": Budget(12, 6400, 2, 200),
     "airio": Budget(30, 1600, 3, 1000),
     "ronin": Budget(40, 3200, 3, 200),
     "eqnio": Budget(30, 6400, 3, 200),
 }
-"""Per backbone, identical for all its sensor sets. TLIO and the PoseNet: sized for a shared 2-core CPU
+"""Per backbone, identical for all its sensor sets. The PoseNet: 40 epochs of 3200 windows, stopped by patience
+(``posenet-v2`` had 4 epochs of 1920, about 2 CPU-minutes at the 60 windows/s of one idle core, and its gait heads
+had not left the constant prediction: stance recall 1.0, foot-velocity RMSE that of the mean). TLIO: sized for a shared 2-core CPU
 (five agents; each job got 5-15 % of a core), TLIO-base stopped by patience (best epoch 9 of 11). AirIO,
 RoNIN, EqNIO: raised so that validation, not the epoch cap, stops training (AirIO-base was still
 improving at its former cap of 10 epochs)."""
@@ -75,7 +77,7 @@ class Plan(NamedTuple):
 
 
 PLAN: dict[str, Plan] = {
-    "posenet": Plan("posenet", "base"),
+    "posenet-v3": Plan("posenet", "base"),
     **{f"{arch}-base": Plan(arch, "base") for arch in ("tlio", "airio", "ronin", "eqnio")},
     **{f"{arch}-{sensors}": Plan(arch, sensors) for arch in ("tlio", "airio", "ronin", "eqnio") for sensors in ("pose", "all", "sec-imu", "baro", "mag")},
     **{f"{arch}-base-ft": Plan(arch, "base") for arch in ("tlio", "airio", "ronin", "eqnio")},
@@ -91,8 +93,10 @@ set get the same total budget). ``tlio-all-mid`` / ``-early`` / ``-xattn``: the 
 ``tlio-all-gravity``: the accelerometer input keeps gravity (the gravity ablation)."""
 
 
-SHIPPED_POSENET = "posenet-v2"
-"""The shipped gait PoseNet, which a pose sensor set loads frozen when this run folder has no ``posenet`` run."""
+SHIPPED_POSENET = "posenet-v3"
+"""The gait PoseNet this script trains, which a pose sensor set loads frozen (this run folder's run of that name, else
+the shipped model). The shipped fused networks were trained on ``posenet-v2`` and hold its weights; ``posenet`` is the
+first (v1) PoseNet, kept for its calibrated stillness cue."""
 
 
 def trained(runs: Path, run: str, shipped: str) -> str:
@@ -174,7 +178,7 @@ def main() -> int:
         plan = PLAN[name]
         budget = BUDGET[plan.arch]
         run_dir = Path(args.runs) / name
-        posenet = trained(Path(args.runs), "posenet", SHIPPED_POSENET) if "pose" in SENSOR_SETS[plan.sensors] else ""
+        posenet = trained(Path(args.runs), SHIPPED_POSENET, SHIPPED_POSENET) if "pose" in SENSOR_SETS[plan.sensors] else ""
         init = trained(Path(args.runs), f"{plan.arch}-base", f"{plan.arch}-base") if plan.sensors != "base" or name.endswith("-ft") else ""
         model = ModelConfig(arch=plan.arch, sensors=plan.sensors, fusion=plan.fusion)
         warm = bool(init) and plan.fusion == "gated" and plan.remove_gravity

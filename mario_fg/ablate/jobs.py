@@ -18,9 +18,11 @@ from pathlib import Path
 from mario_fg.data.recording import Recording
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.errors import InputError
+from mario_fg.graph.gait import CALIBRATION_NAME as GAIT_CALIBRATION
+from mario_fg.graph.gait import GaitConfig
 from mario_fg.nets.registry import WEIGHTS_DIR, shipped_index
 from mario_fg.pipeline import LEARNED_GRAPHS, EstimatorSpec, estimate
-from mario_fg.sensors import auxiliary_sensors, gait_cues, network_inputs
+from mario_fg.sensors import auxiliary_sensors, gait_cues
 
 
 @dataclass(frozen=True)
@@ -73,19 +75,21 @@ def _file_sha1(name: str) -> str:
 
 
 def weights_used(job: Job) -> dict[str, dict]:
-    """Shipped files the job reads, with sha1: its network, PoseNet for pose inputs or gait cues;
-    for the graph variants the ``calibration.json`` entries that scale the learned factors."""
+    """Shipped files the job reads, with sha1: its network (a fused network's file holds its frozen
+    PoseNet) and, for gait cues, the PoseNet their calibration entry names; for the graph variants the
+    ``calibration.json`` entries that scale the learned factors and gait cues."""
     index = shipped_index()
     net = job.network()
     gait = job.spec().graph_gets_sensors() and gait_cues(job.sensors)
-    names = [net] + (["posenet"] if gait or net in index and "pose" in network_inputs(index[net]["sensors"]) else [])
+    cal = WEIGHTS_DIR / "calibration.json"
+    entries = json.loads(cal.read_text()).get("models", {}) if job.method != "network" and cal.exists() else {}
+    posenet = (entries.get(GAIT_CALIBRATION) or {}).get("posenet", GaitConfig.posenet)
+    names = [net] + ([posenet] if gait else [])
     out: dict[str, dict] = {n: {"file": index[n]["file"], "sha1": _file_sha1(index[n]["file"])} if n in index else {"file": None} for n in names}
     if job.method != "network":
-        cal = WEIGHTS_DIR / "calibration.json"
-        entries = json.loads(cal.read_text()).get("models", {}) if cal.exists() else {}
         out[net]["calibration"] = entries.get(net)
         if gait:
-            out["posenet"]["calibration"] = entries.get("posenet-gait")
+            out[posenet]["calibration"] = entries.get(GAIT_CALIBRATION)
     return out
 
 

@@ -90,6 +90,8 @@ class PoseNet(nn.Module):
 
     out_channels = N_JOINTS * 6 + 2 + 6
 
+    arch = "gait"
+
     def __init__(self, hidden: int = 48) -> None:
         super().__init__()
         self.enc = TemporalEncoder(POSE_IN_CHANNELS, hidden)
@@ -129,6 +131,8 @@ class PoseNet(nn.Module):
 class PoseNetV1(nn.Module):
     """The first PoseNet (``ModelConfig.posenet_arch = "v1"``, models shipped before the gait PoseNet):
     causal CNN (receptive field 13 samples) -> GRUs -> 9 joint positions -> GRUs -> 9 joint rotations (6D)."""
+
+    arch = "v1"
 
     def __init__(self, hidden: int = 32) -> None:
         super().__init__()

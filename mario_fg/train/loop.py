@@ -18,6 +18,7 @@ import json
 import os
 import random
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,7 @@ from torch.utils.data._utils.collate import default_collate
 from tqdm import tqdm
 
 from mario_fg.nets.losses import airio_loss, gait_posenet_loss, mse_sigma_loss, posenet_loss, tlio_loss
+from mario_fg.nets.config import SENSOR_SETS
 from mario_fg.nets.models import build_model, init_from_base, posenet_submodule
 from mario_fg.train.config import TrainConfig
 from mario_fg.train.dataset import WindowDataset, load_split
@@ -81,16 +83,31 @@ def _to(y, device: torch.device):
     return {k: v.to(device) for k, v in y.items()} if isinstance(y, dict) else y.to(device)
 
 
+def with_frozen_posenet(cfg: TrainConfig) -> TrainConfig:
+    """``cfg`` with its model's PoseNet architecture and width taken from the frozen PoseNet ``cfg.posenet``
+    (sensor sets with pose): a fused model runs the PoseNet it was given, not the default one."""
+    if cfg.model.arch == "posenet" or "pose" not in SENSOR_SETS[cfg.model.sensors] or not cfg.posenet:
+        return cfg
+    from mario_fg.nets.registry import load_checkpoint, model_config
+
+    frozen = model_config(load_checkpoint(cfg.posenet))
+    return replace(cfg, model=replace(cfg.model, posenet_arch=frozen.posenet_arch, pose_hidden=frozen.pose_hidden))
+
+
 def load_frozen_posenet(model: torch.nn.Module, ref: str) -> None:
-    """Copy PoseNet weights (a checkpoint path or a shipped model name) into ``model``'s PoseNet."""
+    """Copy PoseNet weights (a checkpoint path or a shipped model name) into ``model``'s PoseNet, whose
+    architecture must be the checkpoint's (:func:`with_frozen_posenet`)."""
     sub = posenet_submodule(model)
     if sub is None:
         return
     if not ref:
         raise ValueError("sensor sets with pose need a trained PoseNet (--posenet PATH or shipped name)")
-    from mario_fg.nets.registry import load_checkpoint
+    from mario_fg.nets.registry import load_checkpoint, model_config
 
-    sub.load_state_dict(load_checkpoint(ref)["model"])
+    ck = load_checkpoint(ref)
+    if model_config(ck).posenet_arch != sub.arch:
+        raise ValueError(f"PoseNet {ref!r} is posenet_arch {model_config(ck).posenet_arch!r}; the model was built for {sub.arch!r}")
+    sub.load_state_dict(ck["model"])
 
 
 def train_step(model, optim, arch: str, x: dict, y, epoch: int, nll_from_epoch: int, loss_kind: str = "mse-then-nll") -> float:
@@ -112,6 +129,7 @@ def _save(obj: dict, path: Path) -> None:
 def run_training(cfg: TrainConfig, train_streams=None, val_streams=None) -> dict:
     """Train (or resume) as ``cfg`` says; returns the history. Streams may be passed in (tests)."""
     torch.set_num_threads(max(1, cfg.threads))
+    cfg = with_frozen_posenet(cfg)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     device = resolve_device(cfg.device)

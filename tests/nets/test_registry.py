@@ -15,10 +15,10 @@ def test_index_matches_files_and_size() -> None:
     index = shipped_index()
     files = sorted(p.name for p in WEIGHTS_DIR.glob("*.pt"))
     assert files == sorted(r["file"] for r in index.values())
-    # 33 models (6 sensor sets x 4 backbones, 4 equal-budget Base controls "-base-ft", 2 PoseNets,
+    # 34 models (6 sensor sets x 4 backbones, 4 equal-budget Base controls "-base-ft", 3 PoseNets,
     # 3 fusion/gravity ablations), ~0.5 MB each; every model with the pose stream carries its frozen
     # gait PoseNet (~0.6 MB), which the protocol-trained AirIO / RoNIN / EqNIO ones brought to 17.7 MB
-    assert len(files) <= 33
+    assert len(files) <= 34
     assert all((WEIGHTS_DIR / f).stat().st_size < 2e6 for f in files)
     assert sum((WEIGHTS_DIR / f).stat().st_size for f in files) < 20e6
     for rec in index.values():

@@ -135,3 +135,19 @@ def test_torchrun_two_processes_train_like_one(tiny_bench, tmp_path) -> None:
     b = torch.load(tmp_path / "two" / "last.pt", weights_only=False)["model"]
     for k in a:
         assert torch.allclose(a[k], b[k], rtol=0.0, atol=5e-5), (k, float((a[k] - b[k]).abs().max()))
+
+
+@pytest.mark.parametrize("frozen_arch", ["gait", "v1"])
+def test_a_fused_model_runs_the_architecture_of_its_frozen_posenet(tmp_path, frozen_arch: str) -> None:
+    from mario_fg.train.loop import load_frozen_posenet, with_frozen_posenet
+
+    pose_cfg = ModelConfig(arch="posenet", posenet_arch=frozen_arch, pose_hidden=12)
+    ck = tmp_path / "posenet.pt"
+    torch.save({"config": {"model": pose_cfg.to_dict()}, "model": build_model(pose_cfg).state_dict()}, ck)
+    cfg = TrainConfig(model=ModelConfig(arch="tlio", sensors="pose", **SMALL), posenet=str(ck), out=str(tmp_path / "run"))
+    adopted = with_frozen_posenet(cfg)
+    assert adopted.model.posenet_arch == frozen_arch and adopted.model.pose_hidden == 12
+    load_frozen_posenet(build_model(adopted.model), str(ck))
+    other = "v1" if frozen_arch == "gait" else "gait"
+    with pytest.raises(ValueError, match=f"posenet_arch '{frozen_arch}'"):
+        load_frozen_posenet(build_model(ModelConfig(arch="tlio", sensors="pose", **{**SMALL, "posenet_arch": other})), str(ck))
