@@ -23,7 +23,9 @@ probability. With the first PoseNet (v1) both come from the positions as below.
   detections at > 0.3 m/s; seed 770021, +Pose 9.96 -> 29.1 m ATE), and a Cauchy kernel does not
   stop hundreds of consistent wrong zero-velocity factors;
 * otherwise: ``factors.heading_velocity_factor(X_k, V_k, gain * (-u_stance), diag(sigma^2))``,
-  Huber kernel, the variance inflated by the overlap factor max(1, tau x keyframe_hz).
+  Huber kernel, the variance inflated by the overlap factor max(1, tau x keyframe_hz). With the
+  barometer in the graph its vertical component is left to it, as for every learned factor
+  (``graph.learned.without_vertical``; ``ClassicalGraph.learned_vertical``).
 
 Thresholds, gain, sigmas and tau come from ``weights/calibration.json`` (entry ``posenet-gait``,
 fitted on the validation split by ``scripts/calibrate_learned.py``); ``GaitConfig`` holds the
@@ -44,7 +46,7 @@ from mario_fg.data.recording import LOWER_BODY_JOINTS, Recording
 from mario_fg.errors import InputError
 from mario_fg.geometry import heading
 from mario_fg.graph.builder import ClassicalGraph
-from mario_fg.graph.learned import CALIBRATION_FILE, calibration_entry, keyframe_samples
+from mario_fg.graph.learned import CALIBRATION_FILE, calibration_entry, keyframe_samples, without_vertical
 from mario_fg.nets.features import RATE_HZ, Streams, pose_targets, window
 from mario_fg.nets.models import PoseNet
 from mario_fg.nets.registry import list_models, load_model
@@ -65,7 +67,7 @@ class GaitConfig:
     """Gait-cue parameters (m/s, s); defaults are the uncalibrated fallbacks. ``velocity_cue``
     False (the calibration found no skill) leaves the kinematic velocity factors out."""
 
-    posenet: str = "posenet"
+    posenet: str = "posenet-v3"
     diff_s: float = 0.05
     still_window_s: float = 0.5
     still_speed_max: float = 0.1
@@ -98,7 +100,7 @@ class GaitPrediction:
 
 
 @torch.no_grad()
-def predict_gait(st: Streams, model_name: str = "posenet") -> GaitPrediction:
+def predict_gait(st: Streams, model_name: str = GaitConfig.posenet) -> GaitPrediction:
     """Run the shipped PoseNet ``model_name`` over the recording's streams (estimated attitude only)."""
     if model_name not in list_models():
         raise InputError(f"gait cues need the shipped model '{model_name}' (shipped: {', '.join(list_models())})")
@@ -124,7 +126,7 @@ def predict_gait(st: Streams, model_name: str = "posenet") -> GaitPrediction:
     return GaitPrediction(joint_pos=outs["pos"], contact=outs.get("contact"), foot_vel=outs.get("foot_vel"))
 
 
-def predict_joint_positions(st: Streams, model_name: str = "posenet") -> np.ndarray:
+def predict_joint_positions(st: Streams, model_name: str = GaitConfig.posenet) -> np.ndarray:
     """PoseNet joint positions (N,9,3) relative to the device in H(t), m, over the whole recording."""
     return predict_gait(st, model_name).joint_pos
 
@@ -206,6 +208,14 @@ def posenet_cues(st: Streams, config: GaitConfig) -> GaitCues:
     return cues
 
 
+def velocity_cue_covariance(config: GaitConfig, keyframe_hz: float, vertical: bool) -> np.ndarray:
+    """(3,3) covariance (m/s)^2 in H of the stance-kinematics velocity factor: diag(sigma^2) times the
+    overlap factor max(1, tau x keyframe_hz); without ``vertical`` (a barometer in the graph) its
+    vertical component made uninformative (``graph.learned.without_vertical``)."""
+    cov = np.diag(np.square(config.sigma)) * max(1.0, config.correlation_s * keyframe_hz)
+    return cov if vertical else without_vertical(cov[None], np.array([[0.0, 0.0, 1.0]]))[0]
+
+
 def add_gait_factors(
     cg: ClassicalGraph, rec: Recording, st: Streams, config: GaitConfig | None = None, calibration_file: Path = CALIBRATION_FILE
 ) -> tuple[int, int]:
@@ -214,7 +224,7 @@ def add_gait_factors(
     config = GaitConfig.calibrated(calibration_file) if config is None else config
     cues = posenet_cues(st, config)
     ends = keyframe_samples(cg.kf_t, rec)
-    cov = np.square(config.sigma) * max(1.0, config.correlation_s * float(1.0 / np.median(np.diff(cg.kf_t))))
+    cov = velocity_cue_covariance(config, float(1.0 / np.median(np.diff(cg.kf_t))), cg.learned_vertical)
     counts = [0, 0]
     for k, e in enumerate(ends):
         if not 0 <= e < len(st):

@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mario_fg.data.resample import resample
 from mario_fg.estimate.strapdown import initial_state
 from mario_fg.geometry import heading, rot_z
 from mario_fg.graph.builder import build_graph
 from mario_fg.graph.config import SENSOR_SETS, GraphConfig
-from mario_fg.graph.gait import FEET, GaitConfig, add_gait_factors, gait_cues, imu_quiet, predict_joint_positions, true_joint_positions
+from mario_fg.graph.gait import (
+    FEET,
+    GaitConfig,
+    add_gait_factors,
+    gait_cues,
+    imu_quiet,
+    predict_joint_positions,
+    true_joint_positions,
+    velocity_cue_covariance,
+)
 from mario_fg.graph.learned import network_streams
 from mario_fg.graph.smoother import solve_graph
 from mario_fg.sim import default_recording
@@ -71,6 +81,17 @@ def test_posenet_gait_factors_enter_the_graph_and_it_solves():
     assert zero + vel == len(cg.kf_t) - 1  # every keyframe on the 200 Hz grid (the first lies before it)
     solution = solve_graph(rec, cg, start, config)
     assert np.all(np.isfinite(solution.trajectory.p))
+
+
+def test_the_barometer_governs_the_vertical_of_the_gait_velocity_cue():
+    config = GaitConfig(sigma=[0.1, 0.2, 0.3], correlation_s=2.0)
+    with_z = velocity_cue_covariance(config, 10.0, vertical=True)
+    np.testing.assert_allclose(with_z, np.diag([0.01, 0.04, 0.09]) * 20.0)
+    no_z = velocity_cue_covariance(config, 10.0, vertical=False)
+    info = np.linalg.inv(no_z)
+    assert info[2, 2] < 1e-3 * np.linalg.inv(with_z)[2, 2]
+    np.testing.assert_allclose(info[:2, :2], np.linalg.inv(with_z)[:2, :2], rtol=1e-12)
+    assert velocity_cue_covariance(GaitConfig(correlation_s=0.01), 10.0, True)[0, 0] == pytest.approx(GaitConfig().sigma[0] ** 2)
 
 
 def test_disabled_cues_add_nothing():
