@@ -67,7 +67,7 @@ class GaitConfig:
     """Gait-cue parameters (m/s, s); defaults are the uncalibrated fallbacks. ``velocity_cue``
     False (the calibration found no skill) leaves the kinematic velocity factors out."""
 
-    posenet: str = "posenet-v3"
+    posenet: str = "posenet"
     diff_s: float = 0.05
     still_window_s: float = 0.5
     still_speed_max: float = 0.1
