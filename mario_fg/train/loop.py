@@ -105,8 +105,9 @@ def load_frozen_posenet(model: torch.nn.Module, ref: str) -> None:
     from mario_fg.nets.registry import load_checkpoint, model_config
 
     ck = load_checkpoint(ref)
-    if model_config(ck).posenet_arch != sub.arch:
-        raise ValueError(f"PoseNet {ref!r} is posenet_arch {model_config(ck).posenet_arch!r}; the model was built for {sub.arch!r}")
+    frozen_arch = model_config(ck).posenet_arch
+    if frozen_arch != sub.arch:
+        raise ValueError(f"PoseNet {ref!r} is posenet_arch {frozen_arch!r}; the model was built for {sub.arch!r}")
     sub.load_state_dict(ck["model"])
 
 

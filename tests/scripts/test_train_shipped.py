@@ -23,7 +23,7 @@ def test_a_fresh_run_folder_starts_from_the_shipped_weights(tmp_path):
     assert mod.trained(tmp_path, "airio-base", "airio-base") == str(tmp_path / "airio-base" / "best.pt")
 
 
-def test_the_shipped_posenet_is_a_gait_posenet():
+def test_the_shipped_posenet_is_the_gait_posenet():
     from mario_fg.nets.registry import load_checkpoint, model_config
 
-    assert model_config(load_checkpoint(_module().SHIPPED_POSENET)).posenet_arch in ("gait", "levelled")
+    assert model_config(load_checkpoint(_module().SHIPPED_POSENET)).posenet_arch == "gait"
