@@ -24,7 +24,7 @@ What a run reads (docs/architecture.md):
 Methods: ``strapdown``; ``classical`` (IMU preintegration + the set's analytic factors);
 ``network`` (the shipped ``{backbone}-{sensors}`` network integrated, the paper's way);
 ``network-fused`` (that network's learned factors + IMU preintegration); ``graph-fused`` (the
-IMU-only ``{backbone}-base`` network's factors + the set's analytic factors + PoseNet gait
+IMU-only Base network's factors (``nets.registry.base_model``: ``{backbone}-base-ft``) + the set's analytic factors + PoseNet gait
 cues with the pose prior); ``hybrid`` (the fused network + analytic factors + gait cues).
 """
 
@@ -141,7 +141,11 @@ class EstimatorSpec:
             return self.model
         if self.method in ("strapdown", "classical"):
             return None
-        return f"{self.backbone}-{self.sensors if self.network_sees_sensors() else 'base'}"
+        from mario_fg.nets.registry import base_model
+
+        if self.network_sees_sensors() and self.sensors != "base":
+            return f"{self.backbone}-{self.sensors}"
+        return base_model(self.backbone)
 
     def network_sees_sensors(self) -> bool:
         """Whether the network is the sensor set's fused one (network, network-fused, hybrid) rather than Base."""

@@ -1,4 +1,4 @@
-"""Which test-time attitude the networks should get: the Base networks (TLIO, AirIO) integrated
+"""Which test-time attitude the networks should get: the Base networks (TLIO, AirIO; ``nets.registry.base_model``) integrated
 the paper's way on the protocol test split with each attitude source, through the pipeline.
 
     python scripts/attitude_sources.py [--recordings N] [--out results/attitude_sources]
@@ -22,6 +22,7 @@ from mario_fg.ablate.config import BENCHMARK
 from mario_fg.ablate.sequences import split_sequences
 from mario_fg.atomic import write_report
 from mario_fg.data.load import load_any
+from mario_fg.nets.registry import base_model
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.train.dataset import benchmark_root
 
@@ -40,7 +41,7 @@ def run(n_recordings: int) -> dict:
             for source in SOURCES:
                 # the Base network every time; sensor set 'mag' only lets the orientation smoother read the magnetometer
                 sensors = "mag" if source == "orient" else "base"
-                spec = EstimatorSpec("network", sensors, backbone, model=f"{backbone}-base", attitude=source, init_from_truth=True)
+                spec = EstimatorSpec("network", sensors, backbone, model=base_model(backbone), attitude=source, init_from_truth=True)
                 m = score(estimate(rec, spec).trajectory, rec)
                 rows.append({"recording": seq.name, "backbone": backbone, "attitude": source, **{k: m[k] for k in METRICS}})
                 print(f"{seq.name} {backbone} {source}: ATE {m['ate']:.2f} m, heading {m['heading_rmse_deg']:.1f} deg", flush=True)

@@ -58,7 +58,7 @@ from mario_fg.graph.learned import (
     nees,
 )
 from mario_fg.nets.features import RATE_HZ
-from mario_fg.nets.registry import list_models
+from mario_fg.nets.registry import base_model, list_models
 from mario_fg.pipeline import EstimatorSpec, attitude_source, estimate
 from mario_fg.train.config import SHIPPED_DATA as DATA
 from mario_fg.train.dataset import benchmark_root, cached_streams, split_files
@@ -118,11 +118,11 @@ def choose_overlap(models: dict, files: list[Path]) -> dict[str, dict]:
     choice = {}
     with tempfile.TemporaryDirectory() as tmp:
         for backbone in sorted({model_arch(n)[0] for n in models}):
-            entry = models[f"{backbone}-base"]
+            entry = models[base_model(backbone)]
             ates = {}
             for label, tau in entry["overlap_candidates_s"].items():
                 path = Path(tmp) / f"{backbone}-{label}.json"
-                path.write_text(json.dumps({"models": {f"{backbone}-base": {"nees_scale": entry["nees_scale"], "correlation_s": tau}}}))
+                path.write_text(json.dumps({"models": {base_model(backbone): {"nees_scale": entry["nees_scale"], "correlation_s": tau}}}))
                 spec = EstimatorSpec("graph-fused", "base", backbone, keyframe_hz=KEYFRAME_HZ, init_from_truth=True, calibration=str(path))
                 per = [float(evaluate_trajectories(estimate(r, spec).trajectory, gt).metrics["ate"]) for r, gt in zip(recs, gts)]
                 ates[label] = float(np.mean(per))
@@ -210,7 +210,7 @@ def _report(cal: dict) -> str:
             f"{r['nees_scale']:.2f} | {r['overlap_candidates_s']['window']:.2f} / {r['overlap_candidates_s']['full']:.2f} | {r['overlap']} | "
             f"{r['variance_scale_10hz']:.1f} | {a['nees_per_dim']:.2f} | {cov(a)} |"
         )
-    lines += ["", "Overlap selection: mean graph-fused Base ATE (m; `<backbone>-base` network, base sensors, benchmark protocol start,",
+    lines += ["", "Overlap selection: mean graph-fused Base ATE (m; the Base network `<backbone>-base-ft`, base sensors, benchmark protocol start,",
               "whole recordings) on validation recordings disjoint from the fit:", "",
               "| backbone | recordings | none | window | full | chosen |", "|---|---|---|---|---|---|"]
     for backbone, sel in sorted(cal["overlap_selection"].items()):
@@ -245,7 +245,7 @@ def main() -> int:
     ap.add_argument("--recordings", type=int, default=2, help="validation recordings for the fit (every second one of the split)")
     ap.add_argument("--select", type=int, default=2, help="validation recordings for the overlap selection (the others)")
     ap.add_argument("--backbones", nargs="+", default=list(MEASUREMENT_KIND), choices=list(MEASUREMENT_KIND))
-    ap.add_argument("--models", nargs="*", default=[], help="only these shipped models (each backbone's base among them); default: all of --backbones")
+    ap.add_argument("--models", nargs="*", default=[], help="only these shipped models (each backbone's Base, nets.registry.base_model, among them); default: all of --backbones")
     ap.add_argument("--no-gait", action="store_true", help="keep the existing gait-cue entry")
     ap.add_argument("--gait-only", action="store_true", help="fit the gait-cue entry only (every model's entry kept)")
     ap.add_argument("--posenet", default=GaitConfig.posenet, help="the shipped PoseNet of the gait cues (default %(default)s)")
@@ -266,7 +266,7 @@ def main() -> int:
     if args.gait_only and args.no_gait:
         ap.error("--gait-only and --no-gait leave nothing to fit")
     names = [] if args.gait_only else [m for m in list_models() if model_arch(m)[0] in args.backbones and (not args.models or m in args.models)]
-    missing = sorted({f"{model_arch(m)[0]}-base" for m in names} - set(names))
+    missing = sorted({base_model(model_arch(m)[0]) for m in names} - set(names))
     if missing:
         ap.error(f"--models must include {', '.join(missing)} (the overlap is chosen on each backbone's base model)")
     models = {}

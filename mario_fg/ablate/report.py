@@ -15,7 +15,7 @@ from mario_fg.ablate.config import AblateConfig
 from mario_fg.ablate.jobs import Job, weights_used
 from mario_fg.ablate.runner import REFERENCE_MODEL, GridResult
 from mario_fg.eval.metrics import Evaluation, aggregate
-from mario_fg.nets.registry import shipped_index
+from mario_fg.nets.registry import base_model, shipped_index
 
 COLUMNS: tuple[tuple[str, str, int], ...] = (
     ("ate", "ATE m", 2), ("ate_h", "ATE-H m", 2), ("ate_v", "ATE-V m", 2),
@@ -151,7 +151,7 @@ def validation_findings(backbones: list[str]) -> list[str]:
     for b in backbones:
         errs = {}
         for s in SENSOR_LABEL:
-            v = index.get(f"{b}-{s}", {}).get("validation", {})
+            v = index.get(base_model(b) if s == "base" else f"{b}-{s}", {}).get("validation", {})
             key = next((k for k in v if k.startswith("err_norm")), None)
             if key:
                 errs[s] = (v[key], key.removeprefix("err_norm_"))

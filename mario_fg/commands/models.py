@@ -1,4 +1,5 @@
-"""``mario-fg models``: list the shipped network weights with their validation figures."""
+"""``mario-fg models``: list the shipped network weights with their validation figures; the Base network
+the pipeline runs for each backbone (``nets.registry.base_model``) is marked."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mario_fg.nets.registry import shipped_index
+    from mario_fg.nets.registry import base_model, shipped_index
 
     index = shipped_index()
     if args.json:
@@ -22,8 +23,10 @@ def run(args: argparse.Namespace) -> int:
     if not index:
         print("no shipped models")
         return 0
+    bases = {base_model(rec["arch"]): rec["arch"] for rec in index.values() if "arch" in rec}
     for name, rec in sorted(index.items()):
         val = rec.get("validation", {})
         figures = ", ".join(f"{k}={v:.4g}" for k, v in val.items() if isinstance(v, float))
-        print(f"{name:16s} {rec.get('params', 0):>8d} params  {figures}")
+        role = f"  (the Base of {bases[name]})" if name in bases else ""
+        print(f"{name:16s} {rec.get('params', 0):>8d} params  {figures}{role}")
     return 0

@@ -15,6 +15,14 @@ import torch
 from mario_fg.nets.models import ModelConfig, build_model
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+BASE_MODEL = "{backbone}-base-ft"
+"""The IMU-only Base network of a backbone: ``<arch>-base`` (stage 1) continued with the fused models'
+second stage, so that Base and every fused set have the same training budget (docs/networks.md)."""
+
+
+def base_model(backbone: str) -> str:
+    """Name of the shipped IMU-only Base network of ``backbone`` (:data:`BASE_MODEL`)."""
+    return BASE_MODEL.format(backbone=backbone)
 
 
 def shipped_index() -> dict[str, dict]:

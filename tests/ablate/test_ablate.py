@@ -21,6 +21,7 @@ from mario_fg.data.h5format import save_recording
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.errors import InputError
 from mario_fg.eval import evaluate_trajectories
+from mario_fg.nets.registry import base_model
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sim import default_recording
 
@@ -71,7 +72,7 @@ def test_cache_skips_done_cells_and_retries_na(bench, tmp_path):
     assert run_grid(cfg).computed == 2
     stale = next(Path(cfg.cache_dir).glob("network_tlio_base--*.json"))
     record = json.loads(stale.read_text())
-    record["weights"]["tlio-base"]["sha1"] = "0" * 40  # as if computed with other weights
+    record["weights"][base_model("tlio")]["sha1"] = "0" * 40  # as if computed with other weights
     stale.write_text(json.dumps(record))
     assert run_grid(cfg).computed == 2
 

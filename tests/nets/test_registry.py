@@ -7,7 +7,7 @@ import torch
 
 from mario_fg.nets import list_models, load_model
 from mario_fg.nets.models import SENSOR_SETS, stream_channels
-from mario_fg.nets.registry import WEIGHTS_DIR, shipped_index
+from mario_fg.nets.registry import WEIGHTS_DIR, base_model, shipped_index
 from mario_fg.train.config import WINDOWS
 
 
@@ -39,3 +39,16 @@ def test_shipped_model_loads_and_runs(name: str) -> None:
 def test_unknown_model_is_reported() -> None:
     with pytest.raises(FileNotFoundError, match="no model"):
         load_model("no-such-model")
+
+
+@pytest.mark.parametrize("arch", ["tlio", "airio", "ronin", "eqnio"])
+def test_base_network_has_the_fused_sets_budget(arch: str) -> None:
+    """The pipeline's Base (``base_model``) is IMU-only and trained like every fused set of its backbone:
+    started from the same stage-1 checkpoint with the same epoch, window and patience budget."""
+    index = shipped_index()
+    base = index[base_model(arch)]
+    assert base["arch"] == arch and base["sensors"] == "base"
+    fused = [index[f"{arch}-{s}"] for s in ("pose", "sec-imu", "baro", "mag", "all")]
+    for r in fused:
+        assert r["init_from"] == base["init_from"] == f"{arch}-base"
+        assert (r["max_epochs"], r["max_train_windows"], r["patience"]) == (base["max_epochs"], base["max_train_windows"], base["patience"])

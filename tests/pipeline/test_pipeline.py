@@ -162,14 +162,15 @@ def test_fixed_lag_from_disk_equals_in_memory_and_reads_no_truth(rec, tmp_path, 
 
 
 def test_calibration_file_sets_the_learned_factor_noise(rec, tmp_path):
-    """A calibration file with a 10^4 larger variance for tlio-base loosens the learned factors:
+    """A calibration file with a 10^4 larger variance for TLIO's Base network loosens the learned factors:
     the graph-fused Base trajectory moves towards IMU-only dead reckoning; the shipped file is the default."""
     import json
 
     from mario_fg.graph.learned import CALIBRATION_FILE
+    from mario_fg.nets.registry import base_model
 
     loose = tmp_path / "calibration.json"
-    loose.write_text(json.dumps({"models": {"tlio-base": {"nees_scale": 1e4, "correlation_s": 0.0}}}))
+    loose.write_text(json.dumps({"models": {base_model("tlio"): {"nees_scale": 1e4, "correlation_s": 0.0}}}))
     spec = EstimatorSpec("graph-fused", "base", init_from_truth=True)
     shipped = estimate(rec, spec).trajectory.p
     explicit = estimate(rec, replace(spec, calibration=str(CALIBRATION_FILE))).trajectory.p
