@@ -35,6 +35,7 @@ from mario_fg.graph import gating
 from mario_fg.graph.builder import _keyframe_pressure, baro_without_drift, keyframe_times
 from mario_fg.graph.config import CLASSICAL, PROTECTIONS, GraphConfig
 from mario_fg.graph.pedestrian import pedestrian_windows
+from mario_fg.nets.registry import base_model
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.preprocess.time_offset import estimate_time_offset, shifted
 from mario_fg.sim import simulate_recording
@@ -220,7 +221,7 @@ def previous(a: argparse.Namespace) -> tuple[list[dict], list[dict]]:
 def report(a: argparse.Namespace, det: list[dict], rows: list[dict], n_jobs: int, total: float) -> None:
     """Write the JSON and Markdown reports of the runs done so far (rewritten after every run)."""
     data = (f"simulated '{SCENARIO}' recordings (mario_fg.sim defaults): estimates on {a.duration:g} s, seeds {a.seeds}, faults at "
-            f"{a.duration / 2:g} s; detectors on {a.fa_duration:g} s, seeds {a.fa_seeds}; shipped weights (tlio-base)")
+            f"{a.duration / 2:g} s; detectors on {a.fa_duration:g} s, seeds {a.fa_seeds}; shipped weights ({base_model('tlio')})")
     done = "complete" if len(rows) == n_jobs else f"PARTIAL: {len(rows)} of {n_jobs} runs done; missing cells are nan"
     src = provenance(data=data)
     payload = {
