@@ -3,7 +3,8 @@
     python scripts/train_shipped.py [--models posenet-v3 tlio-base ...] [--cache DIR] [--runs DIR]
 
 Order: PoseNet first (the pose sensor sets load it frozen), then every backbone for the
-sensor sets base, pose, all, sec-imu, baro, mag, then the TLIO +All fusion and gravity ablations. Each model's best validation checkpoint (validation inputs use
+sensor sets base, pose, all, sec-imu, baro, mag, then the TLIO +All fusion and gravity ablations and the
+controls (`*-decoupled`, `*-nostop`: recorded in results/training_controls.{json,md}, not shipped). Each model's best validation checkpoint (validation inputs use
 the estimated attitude of mario_fg.orient) is stripped to config + weights + history and
 recorded in mario_fg/weights/index.json with the command, seed, data and validation figures.
 """
@@ -66,14 +67,23 @@ steps knocked TLIO +sec-imu from Base's 0.1255 m to 0.138 m validation error in 
 
 
 class Plan(NamedTuple):
-    """One shipped model: architecture, sensor set, fusion strategy, and whether gravity is removed
-    from the accelerometer input (the gravity ablation). Every sensor set but ``base`` starts from the
+    """One shipped model: architecture, sensor set, fusion strategy, whether gravity is removed
+    from the accelerometer input (the gravity ablation) and whether the extra streams are decoupled
+    (``DataConfig.decoupled``: the content control). Every sensor set but ``base`` starts from the
     trained Base of its backbone (``TrainConfig.init_from``) and then gets Base's budget."""
 
     arch: str
     sensors: str
     fusion: str = "gated"
     remove_gravity: bool = True
+    decoupled: bool = False
+    patience: int | None = None
+    """Early-stopping patience (None: the backbone's :data:`BUDGET`; 0: every epoch of the budget is trained)."""
+
+    @property
+    def control(self) -> bool:
+        """A control run (decoupled streams or its own stopping rule): recorded in :data:`CONTROLS`, not shipped."""
+        return self.decoupled or self.patience is not None
 
 
 PLAN: dict[str, Plan] = {
@@ -85,18 +95,28 @@ PLAN: dict[str, Plan] = {
     "tlio-all-early": Plan("tlio", "all", fusion="early"),
     "tlio-all-xattn": Plan("tlio", "all", fusion="xattn"),
     "tlio-all-gravity": Plan("tlio", "all", remove_gravity=False),
+    **{f"tlio-{sensors}-decoupled": Plan("tlio", sensors, decoupled=True) for sensors in ("pose", "all")},
+    "tlio-base-ft-nostop": Plan("tlio", "base", patience=0),
 }
 """Shipped models by name. ``<arch>-base-ft``: the control of the fused models, Base continued from its own
 best checkpoint with the fused models' second-stage budget and learning rate (so Base and every fused
 set get the same total budget). ``tlio-all-mid`` / ``-early`` / ``-xattn``: the fusion-strategy ablation
 (the paper's mid fusion without the residual path, raw concatenation, cross-attention);
-``tlio-all-gravity``: the accelerometer input keeps gravity (the gravity ablation)."""
+``tlio-all-gravity``: the accelerometer input keeps gravity (the gravity ablation). ``<arch>-<sensors>-decoupled``:
+the content control, trained and validated with every extra stream taken from another window (no estimator could
+use it: at inference the streams are aligned). ``<arch>-base-ft-nostop``: the stopping-rule control, ``<arch>-base-ft`` trained for every epoch of the
+budget (the fused sets often train longer, since patience stops a noisy validation curve at different epochs).
+Controls (``Plan.control``) are not shipped; their records go to :data:`CONTROLS`."""
+CONTROLS = REPO / "results" / "training_controls.json"
+"""Records of the control runs (``Plan.control``), in the index's format, and beside it their report (.md)."""
 
 
 SHIPPED_POSENET = "posenet-v3"
-"""The gait PoseNet this script trains, which a pose sensor set loads frozen (this run folder's run of that name, else
-the shipped model). The shipped fused networks were trained on ``posenet-v2`` and hold its weights; ``posenet`` is the
-first (v1) PoseNet, kept for its calibrated stillness cue."""
+"""The gait PoseNet this script trains (results/posenet.md); ``posenet`` is the first (v1) PoseNet, kept for the graph's
+calibrated stillness cue."""
+FUSED_POSENET = "posenet-v2"
+"""The shipped PoseNet that every pose sensor set loads frozen (``TrainConfig.posenet``): all shipped fused networks
+hold its weights, so that +Pose and +All of every backbone, and their controls, see the same pose prior."""
 
 
 def trained(runs: Path, run: str, shipped: str) -> str:
@@ -106,26 +126,67 @@ def trained(runs: Path, run: str, shipped: str) -> str:
     return str(best) if best.exists() else shipped
 
 
-def ship(name: str, run_dir: Path, cfg: TrainConfig, command: str) -> dict:
-    """Strip the run's best checkpoint into WEIGHTS; train_seconds sums the epochs' seconds (a resumed run included)."""
+def run_record(name: str, run_dir: Path, cfg: TrainConfig, command: str, shipped: bool = True) -> dict:
+    """The index record of a finished run; ``shipped``: its best checkpoint is stripped into WEIGHTS too.
+    train_seconds sums the epochs' seconds (a resumed run included)."""
     ck = torch.load(run_dir / "best.pt", map_location="cpu", weights_only=False)
     history = torch.load(run_dir / "last.pt", map_location="cpu", weights_only=False)["history"]
-    WEIGHTS.mkdir(parents=True, exist_ok=True)
-    torch.save({"config": ck["config"], "model": ck["model"], "history": history}, WEIGHTS / f"{name}.pt")
+    if shipped:
+        WEIGHTS.mkdir(parents=True, exist_ok=True)
+        torch.save({"config": ck["config"], "model": ck["model"], "history": history}, WEIGHTS / f"{name}.pt")
     best = next(h for h in history if h["epoch"] == ck["epoch"])
     data = cfg.data
     seconds = sum(h.get("seconds", 0.0) for h in history)
     params = sum(v.numel() for k, v in ck["model"].items() if not k.startswith(("posenet.", "inner.posenet.")))
     return {
-        "file": f"{name}.pt", "arch": cfg.model.arch, "sensors": cfg.model.sensors, "fusion": cfg.model.fusion,
+        **({"file": f"{name}.pt"} if shipped else {}), "arch": cfg.model.arch, "sensors": cfg.model.sensors, "fusion": cfg.model.fusion,
         "params": int(params), "command": command, "seed": cfg.seed, "epochs_trained": int(history[-1]["epoch"]),
         "max_epochs": cfg.epochs, "patience": cfg.patience, "init_from": (Path(cfg.init_from).parent.name if cfg.init_from.endswith(".pt") else cfg.init_from) if cfg.init_from else "",
         "best_epoch": ck["epoch"], "train_seconds": round(seconds, 1), "max_train_windows": cfg.max_train_windows,
         "data": {"root": data.root, "benchmark": asdict(PROTOCOL) if data.root == "protocol" else None, "train_orientation": data.train_orientation,
-                 "val_orientation": data.eval_orientation, "remove_gravity": data.remove_gravity,
+                 "val_orientation": data.eval_orientation, "remove_gravity": data.remove_gravity, "decoupled": data.decoupled,
                  "augment": data.augment.__dict__},
         "validation": {k: v for k, v in best.items() if k not in ("epoch", "seconds")},
     }
+
+
+def _epochs(record: dict) -> str:
+    """Epochs trained and, in brackets, the best epoch of an index record."""
+    return f"{record['epochs_trained']} ({record['best_epoch']})"
+
+
+def write_controls(controls: dict) -> None:
+    """The report beside :data:`CONTROLS`: each control's validation error against the shipped run it repeats
+    with one change (its reference) and against its backbone's Base."""
+    from mario_fg.nets.registry import base_model, shipped_index
+
+    shipped = shipped_index()
+    commands = sorted({r["command"] for r in controls["models"].values()})
+    lines = [
+        "# Training controls: where the fused networks' validation gain over Base comes from",
+        "",
+        "Each control repeats a shipped run (its reference) with the same plan, start, budget and seed and one change:",
+        "",
+        "* `-decoupled` (the content control): every input stream but the primary IMU is taken from the window half the",
+        "  dataset away (`DataConfig.decoupled`, in training and validation), so the extra streams keep their statistics",
+        "  and the fusion its parameters, but their content is gone. As good as its reference: the gain is not the sensors.",
+        "* `-nostop` (the stopping-rule control): Base-ft trained for every epoch of the budget, not stopped by patience.",
+        "",
+        f"Commands: {'; '.join(f'`{c}`' for c in commands)} (training seed {SEED}, data `protocol`). Validation error",
+        "(m for displacement backbones, m/s for velocity ones) at the best epoch, on the protocol's validation split;",
+        "epochs trained (best epoch).",
+        "",
+        "| control | reference | epochs | reference epochs | Base | Base error | reference error | control error | control vs Base | reference vs Base |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in sorted(controls["models"].items()):
+        ref = name.removesuffix("-decoupled").removesuffix("-nostop")
+        base = base_model(r["arch"])
+        key = next(k for k in r["validation"] if k.startswith("err_norm"))
+        b, a, c = shipped[base]["validation"][key], shipped[ref]["validation"][key], r["validation"][key]
+        lines.append(f"| {name} | {ref} | {_epochs(r)} | {_epochs(shipped[ref])} | {base} | {b:.4f} | {a:.4f} | {c:.4f} | "
+                     f"{100 * (c / b - 1):+.1f} % | {100 * (a / b - 1):+.1f} % |")
+    write_text_atomic(CONTROLS.with_suffix(".md"), "\n".join(lines) + "\n")
 
 
 def write_readme(index: dict) -> None:
@@ -140,10 +201,13 @@ def write_readme(index: dict) -> None:
         "* data `protocol`: the benchmark protocol (`mario_fg.sim.benchmark.PROTOCOL`: 30 training / 6 validation /",
         "  10 test people x 2 x 300 s, varied leg length, device fit and sensor errors); validation inputs on the",
         "  primary-IMU-only attitude (`imu`); gated fusion started from the backbone's trained Base (`init from`),",
-        "  then Base's budget (max epochs, windows per epoch, patience 2); one loss throughout (`mse+sigma`);",
-        "  the gait PoseNet. Best epoch 0 = the Base start was never beaten on validation (the gate learned nothing useful).",
+        "  then Base's budget (max epochs, windows per epoch, patience: `BUDGET`); one loss throughout (`mse+sigma`);",
+        f"  the pose sets load `{FUSED_POSENET}` frozen. Best epoch 0 = the Base start was never beaten on validation (the gate learned nothing useful).",
         "* data `sim-10x2x150`: the older models (10 subjects x 2 x 150 s, splits 6/2/2, benchmark seed 0; validation",
         "  on the mario_fg.orient attitude; mid fusion; v1 PoseNet; MSE then NLL). Kept until retrained.",
+        "",
+        "Each backbone's Base in the pipeline and the ablation is `<arch>-base-ft` (`mario_fg.nets.registry.base_model`):",
+        "`<arch>-base` continued with the fused sets' second stage, so that Base has their training budget.",
         "",
         "\"train s\" is wall time on a shared machine (several jobs per core).",
         "",
@@ -178,23 +242,24 @@ def main() -> int:
         plan = PLAN[name]
         budget = BUDGET[plan.arch]
         run_dir = Path(args.runs) / name
-        posenet = trained(Path(args.runs), SHIPPED_POSENET, SHIPPED_POSENET) if "pose" in SENSOR_SETS[plan.sensors] else ""
-        init = trained(Path(args.runs), f"{plan.arch}-base", f"{plan.arch}-base") if plan.sensors != "base" or name.endswith("-ft") else ""
+        posenet = FUSED_POSENET if "pose" in SENSOR_SETS[plan.sensors] else ""
+        init = trained(Path(args.runs), f"{plan.arch}-base", f"{plan.arch}-base") if plan.sensors != "base" or "-base-ft" in name else ""
         model = ModelConfig(arch=plan.arch, sensors=plan.sensors, fusion=plan.fusion)
         warm = bool(init) and plan.fusion == "gated" and plan.remove_gravity
-        cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity, val_stride=budget.val_stride), out=str(run_dir),
+        cfg = TrainConfig(model=model, data=replace(data, remove_gravity=plan.remove_gravity, val_stride=budget.val_stride, decoupled=plan.decoupled), out=str(run_dir),
                           epochs=budget.epochs, batch_size=budget.batch, lr=budget.lr * (WARM_LR_SCALE if warm else 1.0), loss="mse+sigma", seed=SEED, device="cpu",
                           posenet=posenet, threads=args.threads, max_train_windows=budget.windows, progress=not args.quiet,
-                          patience=budget.patience, train_eval_windows=TRAIN_EVAL_WINDOWS, init_from=init if warm else "")
+                          patience=budget.patience if plan.patience is None else plan.patience, train_eval_windows=TRAIN_EVAL_WINDOWS, init_from=init if warm else "")
         run_training(cfg, train, val)
-        record = ship(name, run_dir, cfg, command)
+        record = run_record(name, run_dir, cfg, command, shipped=not plan.control)
+        target = CONTROLS if plan.control else index_file
         with open(Path(args.runs) / "index.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
-            index = json.loads(index_file.read_text()) if index_file.exists() else {"models": {}}
+            index = json.loads(target.read_text()) if target.exists() else {"models": {}}
             index["models"][name] = record
-            write_text_atomic(index_file, json.dumps(index, indent=2) + "\n")
-            write_readme(index)
-        print(f"shipped {name}: {record['validation']}", flush=True)
+            write_text_atomic(target, json.dumps(index, indent=2) + "\n")
+            write_controls(index) if plan.control else write_readme(index)
+        print(f"{'recorded' if plan.control else 'shipped'} {name}: {record['validation']}", flush=True)
     return 0
 
 

@@ -50,6 +50,9 @@ class DataConfig:
     val_stride: int = 0
     """Stride of the validation windows (0: ``stride``); also that of the fixed training subset the
     per-epoch training metric is computed on."""
+    decoupled: bool = False
+    """The content control of a fused set (``WindowDataset(decoupled=True)``, training and validation):
+    its extra input streams come from other windows, so any gain it keeps over Base is capacity, not sensor content."""
 
     def resolved_cache(self) -> Path:
         return Path(self.cache_dir).expanduser() if self.cache_dir else default_cache_dir()

@@ -96,12 +96,14 @@ class WindowDataset(Dataset):
     """Windows of several recordings for one model and sensor set.
 
     Items: (inputs {stream: (C, L) tensor}, target). ``augment`` on: TLIO-style augmentation
-    (training only); call :meth:`set_epoch` each epoch.
+    (training only); call :meth:`set_epoch` each epoch. ``decoupled`` (a control, not a model to
+    use): every input stream but the primary IMU comes from the window half the dataset away (another
+    recording), so a fused model keeps its inputs' statistics and its capacity but loses their content.
     """
 
     def __init__(
         self, streams: list[Streams], arch: str, sensors: str, length: int, stride: int,
-        remove_gravity: bool = True, augment=None, seed: int = 0,
+        remove_gravity: bool = True, augment=None, seed: int = 0, decoupled: bool = False,
     ) -> None:
         self.streams = streams
         self.arch = arch
@@ -111,6 +113,7 @@ class WindowDataset(Dataset):
         self.augment = augment
         self.seed = seed
         self.epoch = 0
+        self.decoupled = decoupled
         self.index = np.array(
             [(r, s) for r, st in enumerate(streams) for s in window_starts(len(st), arch, length, stride)], dtype=np.int64
         ).reshape(-1, 2)
@@ -121,10 +124,16 @@ class WindowDataset(Dataset):
     def __len__(self) -> int:
         return len(self.index)
 
-    def __getitem__(self, i: int):
+    def _window(self, i: int):
         r, s = self.index[i]
         rng = np.random.default_rng([self.seed, self.epoch, int(i)]) if self.augment is not None else None
-        x, y = window(self.streams[r], self.arch, int(s), self.length, self.remove_gravity, rng, self.augment)
+        return window(self.streams[r], self.arch, int(s), self.length, self.remove_gravity, rng, self.augment)
+
+    def __getitem__(self, i: int):
+        x, y = self._window(i)
+        if self.decoupled:
+            other, _ = self._window((i + len(self) // 2) % len(self))
+            x = {k: x[k] if k == "imu" else other[k] for k in self.keys}
         return {k: torch.from_numpy(x[k]) for k in self.keys}, _to_tensor(y)
 
 

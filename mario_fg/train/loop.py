@@ -145,11 +145,11 @@ def run_training(cfg: TrainConfig, train_streams=None, val_streams=None) -> dict
         train_streams = load_split(data, "train", data.train_orientation, progress=main)
     if val_streams is None:
         val_streams = load_split(data, "val", data.eval_orientation, progress=main)
-    train_ds = WindowDataset(train_streams, arch, cfg.model.sensors, length, stride, data.remove_gravity, data.augment, cfg.seed)
-    val_ds = WindowDataset(val_streams, arch, cfg.model.sensors, length, cfg.val_stride(), data.remove_gravity)
+    train_ds = WindowDataset(train_streams, arch, cfg.model.sensors, length, stride, data.remove_gravity, data.augment, cfg.seed, data.decoupled)
+    val_ds = WindowDataset(val_streams, arch, cfg.model.sensors, length, cfg.val_stride(), data.remove_gravity, decoupled=data.decoupled)
     train_eval = None
     if cfg.train_eval_windows:
-        fixed = WindowDataset(train_streams, arch, cfg.model.sensors, length, stride, data.remove_gravity)
+        fixed = WindowDataset(train_streams, arch, cfg.model.sensors, length, stride, data.remove_gravity, decoupled=data.decoupled)
         pick = np.linspace(0, len(fixed) - 1, min(cfg.train_eval_windows, len(fixed))).astype(np.int64)
         train_eval = DataLoader(Subset(fixed, pick.tolist()), batch_size=cfg.batch_size)
     seed_everything(cfg.seed)

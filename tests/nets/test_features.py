@@ -58,6 +58,17 @@ def test_dataset_is_deterministic_per_epoch(tiny_streams) -> None:
     assert set(ds[0][0]) == {"imu", "imu2", "baro", "mag", "pose"}
 
 
+def test_decoupled_dataset_keeps_the_primary_imu_and_target_and_swaps_every_other_stream(tiny_streams) -> None:
+    aligned = WindowDataset(tiny_streams, "tlio", "all", 200, 50)
+    control = WindowDataset(tiny_streams, "tlio", "all", 200, 50, decoupled=True)
+    n = len(aligned)
+    i, j = 1, (1 + n // 2) % n
+    (x, y), (xc, yc) = aligned[i], control[i]
+    assert np.array_equal(xc["imu"], x["imu"]) and np.array_equal(yc, y)
+    for k in ("imu2", "baro", "mag", "pose"):
+        assert np.array_equal(xc[k], aligned[j][0][k]) and not np.array_equal(xc[k], x[k])
+
+
 def test_streams_cache_round_trip(tiny_bench, tmp_path) -> None:
     f = split_files(tiny_bench, "val")[0]
     a = cached_streams(f, "gyro", tmp_path)
