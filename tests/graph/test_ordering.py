@@ -66,7 +66,7 @@ def minute_walk_first_system():
 
     solver.solve_linear = capture
     try:
-        rec = simulate_recording(SimConfig(duration=60.0, seed=101))
+        rec = simulate_recording(SimConfig(duration=60.0, seed=102))  # COLAMD fails on 102-105; 101 passes it since Base = base-ft
         est = pipeline.estimate(rec, pipeline.EstimatorSpec(method="graph-fused", sensors="all", backbone="tlio", init_from_truth=True))
     finally:
         solver.solve_linear = original
