@@ -86,8 +86,16 @@ class Plan(NamedTuple):
         return self.decoupled or self.patience is not None
 
 
+SHIPPED_POSENET = "posenet-v3"
+"""The gait PoseNet this script trains (results/posenet.md); ``posenet`` is the first (v1) PoseNet, kept for the graph's
+calibrated stillness cue."""
+FUSED_POSENET = "posenet-v2"
+"""The shipped PoseNet that every pose sensor set loads frozen (``TrainConfig.posenet``): all shipped fused networks
+hold its weights, so that +Pose and +All of every backbone, and their controls, see the same pose prior."""
+
+
 PLAN: dict[str, Plan] = {
-    "posenet-v3": Plan("posenet", "base"),
+    SHIPPED_POSENET: Plan("posenet", "base"),
     **{f"{arch}-base": Plan(arch, "base") for arch in ("tlio", "airio", "ronin", "eqnio")},
     **{f"{arch}-{sensors}": Plan(arch, sensors) for arch in ("tlio", "airio", "ronin", "eqnio") for sensors in ("pose", "all", "sec-imu", "baro", "mag")},
     **{f"{arch}-base-ft": Plan(arch, "base") for arch in ("tlio", "airio", "ronin", "eqnio")},
@@ -109,14 +117,6 @@ budget (the fused sets often train longer, since patience stops a noisy validati
 Controls (``Plan.control``) are not shipped; their records go to :data:`CONTROLS`."""
 CONTROLS = REPO / "results" / "training_controls.json"
 """Records of the control runs (``Plan.control``), in the index's format, and beside it their report (.md)."""
-
-
-SHIPPED_POSENET = "posenet-v3"
-"""The gait PoseNet this script trains (results/posenet.md); ``posenet`` is the first (v1) PoseNet, kept for the graph's
-calibrated stillness cue."""
-FUSED_POSENET = "posenet-v2"
-"""The shipped PoseNet that every pose sensor set loads frozen (``TrainConfig.posenet``): all shipped fused networks
-hold its weights, so that +Pose and +All of every backbone, and their controls, see the same pose prior."""
 
 
 def trained(runs: Path, run: str, shipped: str) -> str:
@@ -258,7 +258,10 @@ def main() -> int:
             index = json.loads(target.read_text()) if target.exists() else {"models": {}}
             index["models"][name] = record
             write_text_atomic(target, json.dumps(index, indent=2) + "\n")
-            write_controls(index) if plan.control else write_readme(index)
+            if plan.control:
+                write_controls(index)
+            else:
+                write_readme(index)
         print(f"{'recorded' if plan.control else 'shipped'} {name}: {record['validation']}", flush=True)
     return 0
 
