@@ -31,7 +31,7 @@ def run_ablation(cfg: AblateConfig, command: str, figures: bool = True) -> dict:
     t0 = time.perf_counter()
     grid = run_grid(cfg)
     record = payload(grid, cfg, command, time.perf_counter() - t0)
-    written = rte_cdf_figures(grid, cfg.figures) + trajectory_figures(grid, cfg.figures) if figures else []
+    written = rte_cdf_figures(grid, cfg.figures) + trajectory_figures(grid, cfg.figures, not cfg.init_from_truth) if figures else []
     links = [os.path.relpath(f, Path(cfg.out).parent) for f in written]
     record["figures"] = links
     write_report(cfg.out, record, markdown(record, links))

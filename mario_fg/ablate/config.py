@@ -26,7 +26,10 @@ class AblateConfig:
     test recordings of ``root`` (at most ``per_subject`` per simulated person, 0 = all) (empty: the simulated benchmark of :data:`BENCHMARK`), whole
     (``duration`` 0, the default: heading and vertical drift only grow large after minutes, and
     30 s crops of 19-49 m of path could not resolve a 30-40 % effect) or cropped to ``duration``
-    s; graphs with keyframes at ``keyframe_hz``.
+    s; graphs with keyframes at ``keyframe_hz``. ``init_from_truth`` (the default, the benchmark protocol):
+    every estimator starts at the true initial state and is scored without alignment; off, it starts
+    from the sensors (no ground truth read) and is scored after the yaw + translation alignment
+    (``eval.alignment``, mode ``yaw``), as ``mario-fg demo`` does.
 
     ``backend``: ``process`` (a process pool of ``workers``), ``serial`` or ``ray``.
     ``cache_dir``: per-cell results (empty: ``<mario-fg cache>/ablate``); ``refresh``: recompute
@@ -45,6 +48,7 @@ class AblateConfig:
     per_subject: int = 0
     duration: float = 0.0
     keyframe_hz: float = 10.0
+    init_from_truth: bool = True
     backend: str = "process"
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)
     cache_dir: str = ""

@@ -52,8 +52,9 @@ def rte_cdf_figures(grid: GridResult, folder: str | Path) -> list[str]:
     return written
 
 
-def trajectory_figures(grid: GridResult, folder: str | Path) -> list[str]:
-    """One figure per variant on the first test sequence: top view, a panel per backbone, truth and base / +pose / +all."""
+def trajectory_figures(grid: GridResult, folder: str | Path, aligned: bool = False) -> list[str]:
+    """One figure per variant on the first test sequence: top view, a panel per backbone, truth and base / +pose / +all,
+    as scored (``aligned``: after the yaw + translation alignment of a sensor start)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -80,7 +81,7 @@ def trajectory_figures(grid: GridResult, folder: str | Path) -> list[str]:
             ax.legend(fontsize=7)
         axes[0][0].set_ylabel("y (m)")
         span = f"first {seq.duration:g} s" if seq.duration else "whole recording"
-        fig.suptitle(f"{seq.name}, {span}, top view (W, no alignment)", fontsize=9)
+        fig.suptitle(f"{seq.name}, {span}, top view (W, {'yaw-aligned' if aligned else 'no alignment'})", fontsize=9)
         fig.tight_layout()
         written.append(_save(fig, Path(folder) / f"ablation_trajectories_{v}.png"))
         plt.close(fig)

@@ -29,8 +29,7 @@ from mario_fg.sensors import auxiliary_sensors, gait_cues
 class Job:
     """One estimate: ``method`` and ``sensors`` as for ``mario-fg estimate`` with ``backbone``;
     ``model``, if set, is a shipped ablation network run with method ``network``. Run as
-    :meth:`spec` through :func:`mario_fg.pipeline.estimate`, with the benchmark protocol's
-    true start state."""
+    :meth:`spec` through :func:`mario_fg.pipeline.estimate`."""
 
     method: str
     sensors: str
@@ -41,9 +40,9 @@ class Job:
     def key(self) -> str:
         return f"{self.method}_{self.backbone}_{self.sensors}" + (f"_{self.model}" if self.model else "")
 
-    def spec(self, keyframe_hz: float = 10.0) -> EstimatorSpec:
-        """The pipeline spec of this job (benchmark protocol: ``init_from_truth``)."""
-        return EstimatorSpec(self.method, self.sensors, self.backbone, self.model, keyframe_hz=keyframe_hz, init_from_truth=True)
+    def spec(self, keyframe_hz: float = 10.0, init_from_truth: bool = True) -> EstimatorSpec:
+        """The pipeline spec of this job (``init_from_truth``: the benchmark protocol's true start state)."""
+        return EstimatorSpec(self.method, self.sensors, self.backbone, self.model, keyframe_hz=keyframe_hz, init_from_truth=init_from_truth)
 
     def network(self) -> str:
         """The shipped network this job runs."""
@@ -62,11 +61,11 @@ def canonical_job(method: str, backbone: str, sensors: str) -> Job:
     return Job("hybrid" if graph_adds else "network-fused", sensors, backbone)
 
 
-def run_job(job: Job, rec: Recording, keyframe_hz: float) -> Trajectory:
+def run_job(job: Job, rec: Recording, keyframe_hz: float, init_from_truth: bool = True) -> Trajectory:
     """The job's trajectory of ``rec`` (:func:`mario_fg.pipeline.estimate` of :meth:`Job.spec`)."""
     if job.model and job.model not in shipped_index():
         raise InputError(f"no shipped model '{job.model}'")
-    return estimate(rec, job.spec(keyframe_hz)).trajectory
+    return estimate(rec, job.spec(keyframe_hz, init_from_truth)).trajectory
 
 
 @lru_cache(maxsize=None)
@@ -104,10 +103,10 @@ def code_version() -> str:
     return h.hexdigest()[:12]
 
 
-def fingerprint(job: Job, sequence: dict, keyframe_hz: float) -> str:
-    """Hash of the job, the sequence and the keyframe rate (the cache file's key; the weights a
+def fingerprint(job: Job, sequence: dict, keyframe_hz: float, init_from_truth: bool) -> str:
+    """Hash of the job, the sequence, the keyframe rate and the start (the cache file's key; the weights a
     result used are recorded in it and compared with :func:`weights_used` when it is reused)."""
-    blob = {"job": asdict(job), "sequence": sequence, "keyframe_hz": keyframe_hz}
+    blob = {"job": asdict(job), "sequence": sequence, "keyframe_hz": keyframe_hz, "init_from_truth": init_from_truth}
     return hashlib.sha1(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]
 
 

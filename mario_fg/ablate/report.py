@@ -1,6 +1,7 @@
 """The ablation's tables (Markdown) and record (JSON) from a :class:`GridResult`.
 
-Tables show mean ± std (ddof 0) over the test sequences, no alignment, RTE as the window mean
+Tables show mean ± std (ddof 0) over the test sequences, no alignment from the true start (yaw +
+translation alignment from the sensor start, ``AblateConfig.init_from_truth``), RTE as the window mean
 (paper text); a cell whose job did not run on every sequence says how many it covers.
 """
 
@@ -284,7 +285,8 @@ def markdown(record: dict, figures: list[str]) -> str:
         "",
         *sequence_table(record),
         "",
-        f"Graphs: keyframes at {cfg['keyframe_hz']:g} Hz. Metrics: no alignment (the estimate starts at the true initial state);",
+        f"Graphs: keyframes at {cfg['keyframe_hz']:g} Hz. Metrics: " + ("no alignment (the estimate starts at the true initial state);" if cfg.get("init_from_truth", True)
+                                                                        else "after yaw + translation alignment (every estimator starts from the sensors; no ground truth read);"),
         "mean ± std (ddof 0) over the sequences; RTE = mean over windows (paper text); drift = end-point error / path length.",
         "Attitude of the networks' inputs (never ground truth): gyro + accelerometer for every network",
         "(`mario_fg.pipeline.attitude_source`); a fused network that reads the magnetometer gets it as an input. Weights: `mario_fg/weights/` (files and",

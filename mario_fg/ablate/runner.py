@@ -81,8 +81,8 @@ def run_grid(cfg: AblateConfig) -> GridResult:
     for job in grid.jobs():
         grid.results[job.key] = []
         for k, seq in enumerate(grid.sequences):
-            task = Task(job, seq, cfg.keyframe_hz, keep_trajectory=k == 0)
-            path = cache / f"{job.key}--{seq.name}--{fingerprint(job, _sequence_id(seq, k == 0), cfg.keyframe_hz)}.json"
+            task = Task(job, seq, cfg.keyframe_hz, keep_trajectory=k == 0, init_from_truth=cfg.init_from_truth)
+            path = cache / f"{job.key}--{seq.name}--{fingerprint(job, _sequence_id(seq, k == 0), cfg.keyframe_hz, cfg.init_from_truth)}.json"
             cached = json.loads(path.read_text()) if path.exists() else {"status": "pending", "reason": "not computed"}
             done = cached["status"] == "ok" and same_weights(cached.get("weights"), job)
             done = done and not (cfg.refresh and cached.get("code") != code_version())

@@ -13,21 +13,29 @@ from mario_fg.ablate.sequences import Sequence
 from mario_fg.data.trajectory import ground_truth_trajectory
 from mario_fg.errors import InputError
 from mario_fg.eval import evaluate_trajectories
+from mario_fg.eval.association import aligned_to
 
 
 @dataclass(frozen=True)
 class Task:
-    """``job`` on ``sequence`` with keyframes at ``keyframe_hz``; ``keep_trajectory``: store the
-    estimated positions (for the trajectory figure)."""
+    """``job`` on ``sequence`` with keyframes at ``keyframe_hz``, from the true start state or the sensors
+    (``init_from_truth``, :class:`~mario_fg.ablate.config.AblateConfig`); ``keep_trajectory``: store the
+    estimated positions as scored (for the trajectory figure)."""
 
     job: Job
     sequence: Sequence
     keyframe_hz: float
     keep_trajectory: bool = False
+    init_from_truth: bool = True
+
+    @property
+    def align(self) -> str:
+        """The metrics' alignment: none from the true start, yaw + translation from the sensors."""
+        return "none" if self.init_from_truth else "yaw"
 
 
 def run_task(task: Task) -> dict:
-    """Estimate and evaluate (no alignment). ``status``: ``ok``; ``n/a`` when the estimator
+    """Estimate and evaluate (alignment :attr:`Task.align`). ``status``: ``ok``; ``n/a`` when the estimator
     refuses the input (InputError, e.g. a model that is not shipped); ``failed`` on any other
     error. Warnings raised on the way are kept under ``warnings``, the weights read (file sha1,
     calibration entries, as at the start) under ``weights``."""
@@ -40,8 +48,9 @@ def run_task(task: Task) -> dict:
         warnings.simplefilter("always")
         try:
             rec = task.sequence.load()
-            est = run_job(task.job, rec, task.keyframe_hz)
-            ev = evaluate_trajectories(est, ground_truth_trajectory(rec.ground_truth))
+            est = run_job(task.job, rec, task.keyframe_hz, task.init_from_truth)
+            gt = ground_truth_trajectory(rec.ground_truth)
+            ev = evaluate_trajectories(est, gt, task.align)
         except InputError as exc:
             return {"status": "n/a", "reason": str(exc), "weights": weights}
         except Exception as exc:  # noqa: BLE001 - a failed cell is recorded, the grid goes on
@@ -58,5 +67,6 @@ def run_task(task: Task) -> dict:
         "warnings": sorted({str(w.message) for w in caught}),
     }
     if task.keep_trajectory:
-        out["trajectory"] = {"t": np.round(est.t, 3).tolist(), "p": np.round(est.p, 3).tolist()}
+        shown = aligned_to(est, gt, task.align)
+        out["trajectory"] = {"t": np.round(shown.t, 3).tolist(), "p": np.round(shown.p, 3).tolist()}
     return out

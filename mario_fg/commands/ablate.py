@@ -16,7 +16,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = AblateConfig(
         variants=tuple(args.variants), backbones=tuple(args.backbones), sensor_sets=tuple(args.sensors),
         ablation_models=tuple(m for m in args.ablation_models if m != "none"), root=args.data, sequences=args.sequences, per_subject=args.per_subject, duration=args.duration,
-        keyframe_hz=args.keyframe_hz, backend=args.backend, workers=args.workers, cache_dir=args.cache,
+        keyframe_hz=args.keyframe_hz, init_from_truth=not args.sensor_start, backend=args.backend, workers=args.workers, cache_dir=args.cache,
         out=args.out, figures=args.figures, refresh=args.refresh, compute=not args.no_compute, progress=not args.quiet,
     )
     record = run_ablation(cfg, "mario-fg " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["ablate"] else "mario-fg ablate", not args.no_figures)
@@ -36,6 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--per-subject", type=int, default=0, help="at most N test recordings per simulated person (default: 0 = all)")
     p.add_argument("--duration", type=float, default=AblateConfig.duration, help="crop each to its first S seconds (0: whole; default: %(default)g)")
     p.add_argument("--keyframe-hz", type=float, default=AblateConfig.keyframe_hz, help="graph keyframe rate (default: %(default)g)")
+    p.add_argument("--sensor-start", action="store_true",
+                   help="every estimator starts from the sensors (no ground truth read), scored after yaw + translation alignment "
+                        "(default: the benchmark protocol, true start state, no alignment)")
     p.add_argument("--backend", choices=BACKENDS, default="process", help="process pool (default), serial, or ray (needs the ray package)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel workers (default: cores = %(default)s)")
     p.add_argument("--cache", default="", help="per-cell cache folder (default: ~/.cache/mario-fg/ablate)")

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +23,7 @@ from mario_fg.atomic import atomic_path, write_text_atomic
 from mario_fg.commands.options import declare_paths, float_in, non_negative_int
 from mario_fg.data.h5format import save_recording
 from mario_fg.data.trajectory import Trajectory, ground_truth_trajectory, write_tum
-from mario_fg.eval.alignment import alignment
-from mario_fg.eval.association import associate
+from mario_fg.eval.association import aligned_to
 from mario_fg.eval.metrics import Evaluation, evaluate_trajectories
 from mario_fg.pipeline import EstimatorSpec, estimate
 from mario_fg.sim.config import SCENARIOS
@@ -56,15 +54,6 @@ def metrics_table(rows: dict[str, Evaluation]) -> str:
         ate = f"{m['ate']:.2f} ({m['ate_h']:.2f}, {m['ate_v']:.2f})"
         lines.append(f"{label:<{w}} {ate:>22} {m['rte_5s']:>9.3f} {m['rte_1s']:>9.3f} {m['drift_pct']:>8.2f} {m['rot_rmse_deg']:>8.2f}")
     return "\n".join(lines)
-
-
-def aligned_to(traj: Trajectory, gt: Trajectory, align: str) -> Trajectory:
-    """``traj`` with its positions moved by the ``align`` alignment to ``gt`` the metrics use (for the figure)."""
-    if align == "none":
-        return traj
-    m = associate(traj, gt)
-    R, t = alignment(m.est.p, m.gt.p, align)
-    return replace(traj, p=traj.p @ R.T + t)
 
 
 def plot_trajectories(path: Path, gt: Trajectory, estimates: dict[str, Trajectory]) -> None:

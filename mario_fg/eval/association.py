@@ -9,13 +9,14 @@ timestamp is dropped when the interpolated trajectory has a gap around it longer
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Slerp
 
 from mario_fg.data.trajectory import Trajectory
 from mario_fg.errors import InputError
+from mario_fg.eval.alignment import alignment
 from mario_fg.geometry import rotation_from_wxyz, wxyz_from_rotation
 
 
@@ -72,3 +73,13 @@ def _select(traj: Trajectory, t: np.ndarray) -> Trajectory:
     """The samples of ``traj`` whose timestamps are ``t`` (a subset of ``traj.t``)."""
     idx = np.clip(np.searchsorted(traj.t, t - 1e-9), 0, len(traj) - 1)
     return Trajectory(t=t, p=traj.p[idx], q=traj.q[idx], v=None if traj.v is None else traj.v[idx])
+
+
+def aligned_to(traj: Trajectory, gt: Trajectory, align: str) -> Trajectory:
+    """``traj`` with its positions moved by the ``align`` alignment to ``gt`` (``eval.alignment``), the one
+    the metrics use: for figures that show what was scored."""
+    if align == "none":
+        return traj
+    m = associate(traj, gt)
+    R, t = alignment(m.est.p, m.gt.p, align)
+    return replace(traj, p=traj.p @ R.T + t)

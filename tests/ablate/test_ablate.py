@@ -58,6 +58,20 @@ def test_table_equals_evaluate_trajectories(bench, tmp_path):
     assert json.loads(Path(f"{cfg.out}.json").read_text())["cells"]["table1"]["network"]["tlio"]["base"]["n_ok"] == 1
 
 
+def test_sensor_start_reads_no_truth_and_is_scored_yaw_aligned(bench, tmp_path):
+    cfg = tiny(bench, tmp_path, init_from_truth=False)
+    record = run_ablation(cfg, "test", figures=False)
+    agg = record["cells"]["table1"]["network"]["tlio"]["base"]["aggregate"]
+    rec = Sequence("walk3", str(bench / "test" / "walk3.h5"), 12.0).load()
+    gt = ground_truth_trajectory(rec.ground_truth)
+    est = estimate(rec, EstimatorSpec("network", "base", "tlio")).trajectory
+    ref, unaligned = evaluate_trajectories(est, gt, "yaw").metrics, evaluate_trajectories(est, gt).metrics
+    assert agg["ate"]["mean"] == pytest.approx(ref["ate"], rel=1e-9) and ref["ate"] < unaligned["ate"]
+    assert "after yaw + translation alignment (every estimator starts from the sensors" in Path(f"{cfg.out}.md").read_text()
+    truth_start = run_ablation(replace(cfg, init_from_truth=True), "test", figures=False)
+    assert truth_start["timing"]["computed_this_run"] == 1  # the two starts are different cache cells
+
+
 def test_cache_skips_done_cells_and_retries_na(bench, tmp_path):
     cfg = tiny(bench, tmp_path, ablation_models=("tlio-not-shipped",))
     first = run_grid(cfg)
